@@ -1,0 +1,26 @@
+# The two commands: `make demo` (the main job) and `make test` (all tests).
+# Both run `make setup` first, which does nothing when nothing changed.
+SHELL := /bin/bash
+RUN := scripts/run.sh
+PYTEST_ARGS ?=
+
+.PHONY: setup test demo bench lock clean
+
+setup:
+	@bash scripts/setup.sh
+
+test: setup
+	@$(RUN) python -m pytest test $(PYTEST_ARGS)
+
+demo: setup
+	@$(RUN) python -m hlrf_bringup.demo $(DEMO_ARGS)
+
+bench: setup
+	@$(RUN) python bench/run_all.py $(BENCH)
+
+# Regenerate requirements.lock from requirements.in in a throwaway venv.
+lock:
+	@bash scripts/lock.sh
+
+clean:
+	rm -rf build install log

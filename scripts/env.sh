@@ -1,0 +1,14 @@
+# Source this (bash) to use the built workspace: the venv, the colcon install space, localhost DDS.
+_HLRF_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+export PATH="$_HLRF_ROOT/.venv/bin:$PATH"
+export AMENT_PREFIX_PATH="$_HLRF_ROOT/.venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+export CMAKE_PREFIX_PATH="$_HLRF_ROOT/.venv${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
+# shellcheck disable=SC1091
+case $- in *u*) _HLRF_U=1; set +u;; *) _HLRF_U=;; esac
+COLCON_TRACE= . "$_HLRF_ROOT/install/setup.bash"
+[ -n "$_HLRF_U" ] && set -u
+unset _HLRF_U
+export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+export PYTHONUNBUFFERED=1
+unset _HLRF_ROOT

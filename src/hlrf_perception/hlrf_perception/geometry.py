@@ -1,0 +1,318 @@
+"""Hand-eye geometry of the wrist LRF: frames {B}, {W}, {S} and the paper's Eq. 1-3.
+
+Pure numpy, no rclpy. Conventions (REP 103: metres, radians):
+
+* {S} (``laser``) follows the ROS LaserScan convention: beam ``i`` leaves the origin along
+  ``(cos a_i, sin a_i, 0)``, with ``a_i = angle_min + i * angle_increment``; the LRF's central
+  axis is +x_s. The paper's beam frame, where a beam is ``[0 0 d_i]``, is {S} turned so that its
+  z axis is the beam; a point on beam ``i`` is the same either way.
+* {W} (``wrist_link``) is the wrist frame at wrist angle 0. The wrist turns about z_w; at angle
+  psi the sensor's pose in {W} is ``Rz(psi) @ W_S T``. A whole sweep is expressed in this one
+  frame, as the paper's Fig. 2 draws it.
+* {B} (``base_link``) is the robot base; ``B_W T`` (the robot's forward kinematics) takes {W}
+  to {B} (Eq. 1, 3).
+
+The default mounting puts the LRF's central axis along z_w, the scan fan in the x_w-z_w plane and
+the LRF origin ``d`` = 115 mm from the wrist axis along y_w, i.e. perpendicular to the fan. Two
+scans 180 degrees apart are then two parallel lines 2d apart, not one line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# UBG-04LX-F01: 1024 steps per revolution (scip2.md, PP ARES).
+UBG_ANGLE_INCREMENT = 2.0 * np.pi / 1024.0
+PAPER_OFFSET_SIM = 0.115  # d in the paper's simulation (m)
+PAPER_OFFSET_PROTOTYPE = 0.0687  # d on the paper's prototype (m)
+
+
+class GeometryError(ValueError):
+    """Base class of the typed input errors raised by the geometry and the estimators."""
+
+
+class InsufficientPointsError(GeometryError):
+    """Fewer finite points than a plane needs (at least 3)."""
+
+
+class NonFiniteInputError(GeometryError):
+    """A point, origin or direction given to a fit contains NaN or inf."""
+
+
+class CoincidentPointsError(GeometryError):
+    """All points are (numerically) the same point: no direction can be estimated."""
+
+
+class CollinearPointsError(GeometryError):
+    """The points lie on a line: the two smallest eigenvalues cannot be separated."""
+
+
+def rot_x(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_y(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_z(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """Rotation of fixed-axis roll (x), pitch (y), yaw (z), as in URDF and tf2: Rz @ Ry @ Rx."""
+    return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
+
+
+def rot_z_batch(psi: np.ndarray) -> np.ndarray:
+    """Rz for an array of angles: shape (..., 3, 3)."""
+    psi = np.asarray(psi, dtype=float)
+    c, s = np.cos(psi), np.sin(psi)
+    out = np.zeros(psi.shape + (3, 3))
+    out[..., 0, 0] = c
+    out[..., 0, 1] = -s
+    out[..., 1, 0] = s
+    out[..., 1, 1] = c
+    out[..., 2, 2] = 1.0
+    return out
+
+
+def homogeneous(rotation: np.ndarray, translation) -> np.ndarray:
+    t = np.eye(4)
+    t[:3, :3] = rotation
+    t[:3, 3] = translation
+    return t
+
+
+# Default {W}->{S} rotation: x_s (central axis) -> z_w, y_s (fan) -> x_w, z_s -> y_w.
+_DEFAULT_RPY = (-np.pi / 2.0, -np.pi / 2.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Mounting:
+    """Pose of the LRF frame {S} in the wrist frame {W} at wrist angle 0 (W_S T).
+
+    ``translation`` in metres, ``roll``/``pitch``/``yaw`` in radians (Rz @ Ry @ Rx).
+    The default is the paper's simulation: d = 115 mm along y_w, central axis along z_w.
+    """
+
+    translation: tuple = (0.0, PAPER_OFFSET_SIM, 0.0)
+    roll: float = _DEFAULT_RPY[0]
+    pitch: float = _DEFAULT_RPY[1]
+    yaw: float = _DEFAULT_RPY[2]
+    rotation: np.ndarray = field(init=False, repr=False, compare=False)
+    offset: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        t = np.asarray(self.translation, dtype=float)
+        if t.shape != (3,) or not np.all(np.isfinite(t)):
+            raise GeometryError(f"mounting translation must be 3 finite numbers, got {self.translation!r}")
+        if not all(np.isfinite(v) for v in (self.roll, self.pitch, self.yaw)):
+            raise GeometryError("mounting roll/pitch/yaw must be finite")
+        object.__setattr__(self, "rotation", rpy_matrix(self.roll, self.pitch, self.yaw))
+        object.__setattr__(self, "offset", t)
+
+    @classmethod
+    def with_offset(cls, d: float) -> "Mounting":
+        """The default orientation with the LRF origin ``d`` metres from the wrist axis."""
+        return cls(translation=(0.0, float(d), 0.0))
+
+    def matrix(self) -> np.ndarray:
+        """W_S T as a 4x4 homogeneous matrix."""
+        return homogeneous(self.rotation, self.offset)
+
+
+def beam_angles(num_beams: int, angle_increment: float = UBG_ANGLE_INCREMENT, center: float = 0.0) -> np.ndarray:
+    """``num_beams`` beam angles, ``angle_increment`` apart, centred on ``center`` (rad)."""
+    return center + (np.arange(num_beams) - (num_beams - 1) / 2.0) * angle_increment
+
+
+def paper_beam_count(scan_angle: float, angle_increment: float = UBG_ANGLE_INCREMENT) -> int:
+    """k = round(theta_s / angle_increment): 114 beams for the paper's 40 degrees at 360/1024."""
+    return int(round(scan_angle / angle_increment))
+
+
+def wrist_angles(step: float, start: float = 0.0, end: float | None = None, full_turn: bool = True) -> np.ndarray:
+    """Wrist angles psi_j of a sweep.
+
+    With ``end`` None and ``full_turn``: the paper's simulation, m = 360 deg / step angles
+    ``0, step, ..., 360 deg - step``. With ``end`` given: ``start, start + step, ...`` up to and
+    including ``end`` (the prototype's 0-300 deg, m = 300/step + 1).
+    """
+    if not np.isfinite(step) or step <= 0:
+        raise GeometryError(f"wrist step must be a positive angle, got {step!r}")
+    if end is None:
+        if not full_turn:
+            raise GeometryError("give an end angle or full_turn=True")
+        m = int(round(2.0 * np.pi / step))
+        return start + step * np.arange(m)
+    if end < start:
+        raise GeometryError(f"wrist end {end!r} is before wrist start {start!r}")
+    m = int(np.floor((end - start) / step + 1e-9)) + 1
+    return start + step * np.arange(m)
+
+
+@dataclass
+class Sweep:
+    """The points of a sweep in {W}, with the beam each came from.
+
+    All arrays have one row per kept beam: ``points = origins + ranges[:, None] * directions``.
+    ``scan_index`` says which scan (wrist stop) each row came from.
+    """
+
+    points: np.ndarray
+    origins: np.ndarray
+    directions: np.ndarray
+    ranges: np.ndarray
+    scan_index: np.ndarray
+    wrist_angles: np.ndarray
+    frame_id: str = "wrist_link"
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+    def transformed(self, transform: np.ndarray, frame_id: str = "base_link") -> "Sweep":
+        """The same sweep in another frame: ``transform`` is 4x4 (e.g. B_W T, Eq. 3)."""
+        r, t = np.asarray(transform)[:3, :3], np.asarray(transform)[:3, 3]
+        return Sweep(
+            points=self.points @ r.T + t,
+            origins=self.origins @ r.T + t,
+            directions=self.directions @ r.T,
+            ranges=self.ranges,
+            scan_index=self.scan_index,
+            wrist_angles=self.wrist_angles,
+            frame_id=frame_id,
+        )
+
+
+def beam_rays(beam_angle, wrist_angle, mounting: Mounting = Mounting()):
+    """Origins and unit directions in {W} of every beam of every scan.
+
+    ``beam_angle``: shape (k,) shared by all scans, or (m, k). ``wrist_angle``: shape (m,).
+    Returns ``origins`` (m, 1, 3) broadcastable to (m, k, 3), and ``directions`` (m, k, 3).
+    """
+    psi = np.atleast_1d(np.asarray(wrist_angle, dtype=float))
+    a = np.asarray(beam_angle, dtype=float)
+    if a.ndim == 1:
+        a = np.broadcast_to(a, (psi.shape[0], a.shape[0]))
+    if a.ndim != 2 or a.shape[0] != psi.shape[0]:
+        raise GeometryError(f"beam angles of shape {np.shape(beam_angle)} do not fit {psi.shape[0]} wrist angles")
+    rz = rot_z_batch(psi)  # (m, 3, 3)
+    r_ws = rz @ mounting.rotation  # (m, 3, 3): {S} axes in {W} per scan
+    origins = (rz @ mounting.offset)[:, None, :]  # (m, 1, 3)
+    # direction = R_WS[:, :, 0] cos a + R_WS[:, :, 1] sin a  (beam in the x_s-y_s plane)
+    directions = r_ws[:, None, :, 0] * np.cos(a)[..., None] + r_ws[:, None, :, 1] * np.sin(a)[..., None]
+    return origins, directions
+
+
+def scans_to_sweep(
+    ranges,
+    beam_angle,
+    wrist_angle,
+    mounting: Mounting = Mounting(),
+    range_min: float = 0.0,
+    range_max: float = np.inf,
+) -> Sweep:
+    """Eq. 2 for a whole sweep at once: m scans of k ranges to points in {W}.
+
+    ``ranges`` (m, k) in metres; non-finite readings (REP 117 NaN/inf) and readings outside
+    [range_min, range_max] are dropped, and the rest are kept with their beam origin and direction.
+    """
+    r = np.asarray(ranges, dtype=float)
+    psi = np.atleast_1d(np.asarray(wrist_angle, dtype=float))
+    if r.ndim == 1:
+        r = r[None, :]
+    if r.shape[0] != psi.shape[0]:
+        raise GeometryError(f"{r.shape[0]} scans of ranges but {psi.shape[0]} wrist angles")
+    origins, directions = beam_rays(beam_angle, psi, mounting)
+    if directions.shape[:2] != r.shape:
+        raise GeometryError(f"ranges of shape {r.shape} do not match beams of shape {directions.shape[:2]}")
+    with np.errstate(invalid="ignore"):
+        keep = np.isfinite(r) & (r >= range_min) & (r <= range_max)
+    scan_idx = np.broadcast_to(np.arange(r.shape[0])[:, None], r.shape)
+    o = np.broadcast_to(origins, directions.shape)[keep]
+    u = directions[keep]
+    rk = r[keep]
+    return Sweep(
+        points=o + rk[:, None] * u,
+        origins=o,
+        directions=u,
+        ranges=rk,
+        scan_index=scan_idx[keep],
+        wrist_angles=psi,
+    )
+
+
+def to_base(points_w: np.ndarray, base_from_wrist: np.ndarray) -> np.ndarray:
+    """Eq. 1/3: points in {W} to {B} given B_W T (4x4)."""
+    t = np.asarray(base_from_wrist, dtype=float)
+    return np.asarray(points_w) @ t[:3, :3].T + t[:3, 3]
+
+
+# ---------------------------------------------------------------------------------------------
+# Planes and the inverse problem: the range a beam reads for a given plane.
+
+
+@dataclass(frozen=True)
+class PlaneModel:
+    """A plane ``normal . x = offset`` with a unit normal (in whatever frame the caller uses)."""
+
+    normal: np.ndarray
+    offset: float
+
+    @classmethod
+    def from_point_normal(cls, point, normal) -> "PlaneModel":
+        n = np.asarray(normal, dtype=float)
+        norm = np.linalg.norm(n)
+        if not np.isfinite(norm) or norm == 0:
+            raise GeometryError(f"plane normal must be a non-zero finite vector, got {normal!r}")
+        n = n / norm
+        return cls(normal=n, offset=float(n @ np.asarray(point, dtype=float)))
+
+    @classmethod
+    def paper(cls, tilt: float, distance: float = 0.8) -> "PlaneModel":
+        """The paper's plate: ``distance`` along z_w, tilted by theta_p about an axis parallel to
+        x_w; the normal points from the plate back toward the wrist (the sensor side)."""
+        away = rot_x(tilt) @ np.array([0.0, 0.0, 1.0])
+        return cls.from_point_normal((0.0, 0.0, distance), -away)
+
+    @property
+    def point(self) -> np.ndarray:
+        """The point of the plane closest to the origin."""
+        return self.normal * self.offset
+
+
+def ray_plane_ranges(origins, directions, plane: PlaneModel, parallel_tol: float = 1e-12) -> np.ndarray:
+    """Distance along each ray ``o + r u`` (u unit) to the plane; +inf where the ray is parallel
+    to the plane or the plane is behind the origin (no return, REP 117)."""
+    o = np.asarray(origins, dtype=float)
+    u = np.asarray(directions, dtype=float)
+    denom = u @ plane.normal
+    num = plane.offset - o @ plane.normal
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        r = num / denom
+    miss = (np.abs(denom) <= parallel_tol) | ~(r > 0)
+    return np.where(miss, np.inf, r)
+
+
+def plane_angle(normal, axis=(0.0, 0.0, 1.0)) -> float | np.ndarray:
+    """theta_n: the angle between the plane normal and the wrist z axis, in [0, pi/2] (rad);
+    the sign of the normal does not matter. Works on (3,) or (..., 3)."""
+    n = np.asarray(normal, dtype=float)
+    a = np.asarray(axis, dtype=float)
+    c = np.abs(n @ a) / (np.linalg.norm(n, axis=-1) * np.linalg.norm(a))
+    return np.arccos(np.clip(c, 0.0, 1.0))
+
+
+def angle_between_normals(n1, n2) -> float | np.ndarray:
+    """Unsigned angle between two plane normals (rad), robust near 0 (atan2 of cross and dot)."""
+    a = np.asarray(n1, dtype=float)
+    b = np.asarray(n2, dtype=float)
+    cross = np.linalg.norm(np.cross(a, b), axis=-1)
+    dot = np.abs(np.sum(a * b, axis=-1))
+    return np.arctan2(cross, dot)
