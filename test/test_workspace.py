@@ -11,6 +11,7 @@ import pytest
 from harness import INSTALL
 
 # Every package of DESIGN.md and every node/tool it installs (lib/PKG/EXE).
+# When you add a console script to a setup.py, add it here too (one line per package).
 EXPECTED = {
     "hlrf_interfaces": [],
     "hlrf_driver": [],
