@@ -316,3 +316,25 @@ def angle_between_normals(n1, n2) -> float | np.ndarray:
     cross = np.linalg.norm(np.cross(a, b), axis=-1)
     dot = np.abs(np.sum(a * b, axis=-1))
     return np.arctan2(cross, dot)
+
+
+def quaternion_z_to(v) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) of the shortest rotation taking +z to the direction ``v``:
+    the orientation of a pose whose z axis is the plane normal."""
+    u = np.asarray(v, dtype=float)
+    u = u / np.linalg.norm(u)
+    w = 1.0 + u[2]
+    if w < 1e-12:  # v = -z: any half turn about an axis in the x-y plane
+        return np.array([1.0, 0.0, 0.0, 0.0])
+    q = np.array([-u[1], u[0], 0.0, w])  # axis z x u, angle acos(u_z)
+    return q / np.linalg.norm(q)
+
+
+def quaternion_matrix(q) -> np.ndarray:
+    """Rotation matrix of a unit quaternion (x, y, z, w)."""
+    x, y, z, w = np.asarray(q, dtype=float)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])

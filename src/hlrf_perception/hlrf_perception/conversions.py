@@ -1,0 +1,89 @@
+"""PlaneEstimate and Sweep to ROS messages (message classes only, no rclpy graph objects)."""
+
+from __future__ import annotations
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from sensor_msgs.msg import PointCloud2, PointField
+from visualization_msgs.msg import Marker
+
+from hlrf_interfaces.msg import Plane
+
+from .geometry import quaternion_z_to
+from .plane_fit import PlaneEstimate
+
+
+def plane_msg(est: PlaneEstimate, header) -> Plane:
+    m = Plane()
+    m.header = header
+    m.point.x, m.point.y, m.point.z = (float(v) for v in est.point)
+    m.normal.x, m.normal.y, m.normal.z = (float(v) for v in est.normal)
+    m.offset = float(est.offset)
+    ev = np.zeros(3) if est.eigenvalues is None else np.asarray(est.eigenvalues, dtype=float)
+    m.eigenvalues = [float(v) for v in ev]
+    m.normal_covariance = [float(v) for v in np.asarray(est.normal_covariance, dtype=float).reshape(9)]
+    m.plane_angle = float(est.plane_angle)
+    m.rms_residual = float(est.rms_residual)
+    m.num_points = int(est.num_points)
+    m.num_inliers = int(est.num_inliers)
+    m.method = str(est.method)
+    m.compute_time = float(est.compute_time)
+    return m
+
+
+def plane_pose(est: PlaneEstimate, header) -> PoseStamped:
+    """The plane as a pose: at the mean point, z along the normal (toward the sensor)."""
+    p = PoseStamped()
+    p.header = header
+    p.pose.position.x, p.pose.position.y, p.pose.position.z = (float(v) for v in est.point)
+    q = quaternion_z_to(est.normal)
+    p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z, p.pose.orientation.w = (float(v) for v in q)
+    return p
+
+
+_CLOUD_DTYPE = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("scan", "<f4"), ("range", "<f4")])
+
+
+def sweep_cloud(points, scan_index, ranges, header) -> PointCloud2:
+    """An unorganised PointCloud2 (x, y, z, scan, range as float32), for RViz or Foxglove."""
+    pts = np.asarray(points, dtype=float)
+    rec = np.empty(len(pts), dtype=_CLOUD_DTYPE)
+    rec["x"], rec["y"], rec["z"] = pts[:, 0], pts[:, 1], pts[:, 2]
+    rec["scan"] = np.asarray(scan_index)
+    rec["range"] = np.asarray(ranges)
+    msg = PointCloud2()
+    msg.header = header
+    msg.height = 1
+    msg.width = len(pts)
+    msg.fields = [PointField(name=n, offset=_CLOUD_DTYPE.fields[n][1], datatype=PointField.FLOAT32, count=1)
+                  for n in _CLOUD_DTYPE.names]
+    msg.is_bigendian = False
+    msg.point_step = _CLOUD_DTYPE.itemsize
+    msg.row_step = msg.point_step * msg.width
+    msg.is_dense = True
+    msg.data = rec.tobytes()
+    return msg
+
+
+def cloud_points(msg: PointCloud2) -> np.ndarray:
+    """x, y, z of a PointCloud2 written by sweep_cloud (for tests and tools)."""
+    dtype = np.dtype({"names": [f.name for f in msg.fields], "formats": ["<f4"] * len(msg.fields),
+                      "offsets": [f.offset for f in msg.fields], "itemsize": msg.point_step})
+    rec = np.frombuffer(bytes(msg.data), dtype=dtype, count=msg.width * msg.height)
+    return np.column_stack([rec["x"], rec["y"], rec["z"]]).astype(float)
+
+
+def plane_marker(est: PlaneEstimate, header, size: float = 0.4, thickness: float = 0.004) -> Marker:
+    """A thin translucent box in the fitted plane, for RViz."""
+    m = Marker()
+    m.header = header
+    m.ns = "hlrf_plane"
+    m.id = 0
+    m.type = Marker.CUBE
+    m.action = Marker.ADD
+    pose = plane_pose(est, header).pose
+    m.pose = pose
+    m.scale.x = m.scale.y = float(size)
+    m.scale.z = float(thickness)
+    m.color.r, m.color.g, m.color.b, m.color.a = 0.2, 0.6, 1.0, 0.6
+    return m
