@@ -1,0 +1,141 @@
+"""The manipulator behind /align_tool: turns the wrist so z_w is parallel to a plate normal,
+with mechanical error Em, keeping the stand-off.
+
+Pure numpy, no rclpy. The model owns the true plate, expressed in the current wrist frame {W}
+(wrist at angle 0). An alignment turns {W} about the pivot where the wrist axis (the z_w line
+through the origin) meets the plate, so the distance from the wrist origin to the plate along the
+wrist axis is kept; the plate expressed in the new {W} is what the LRF sees from then on.
+
+The commanded rotation R_c takes z_w onto the requested direction (the given normal, signed so
+that it points from the sensor toward the plate, i.e. -normal for a normal "toward the sensor").
+The robot then misses by Em: the executed rotation is R_e = R_err R_c, where R_err turns by Em
+(``em_mode="fixed"``, the paper's worst case) or by an angle uniform in [0, Em]
+(``em_mode="uniform"``) about an axis perpendicular to the requested direction, in a direction
+uniform on the circle. So the new z_w lies exactly that angle from the requested direction.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+
+from .world import Plate
+
+EM_MODES = ("fixed", "uniform")
+
+
+class AlignmentError(ValueError):
+    """An alignment request the manipulator refuses."""
+
+
+def axis_angle(axis, angle: float) -> np.ndarray:
+    """Rotation matrix (Rodrigues) about a unit axis."""
+    k = np.asarray(axis, dtype=float)
+    k = k / np.linalg.norm(k)
+    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * kx + (1.0 - math.cos(angle)) * (kx @ kx)
+
+
+def rotation_between(a, b) -> np.ndarray:
+    """The smallest rotation taking unit vector a onto unit vector b."""
+    a = np.asarray(a, dtype=float) / np.linalg.norm(a)
+    b = np.asarray(b, dtype=float) / np.linalg.norm(b)
+    c = np.cross(a, b)
+    s = np.linalg.norm(c)
+    ang = math.atan2(s, float(a @ b))
+    if s < 1e-15:
+        if a @ b > 0:
+            return np.eye(3)
+        perp = np.cross(a, [1.0, 0.0, 0.0])
+        if np.linalg.norm(perp) < 1e-6:
+            perp = np.cross(a, [0.0, 1.0, 0.0])
+        return axis_angle(perp, math.pi)
+    return axis_angle(c / s, ang)
+
+
+@dataclass(frozen=True)
+class AlignResult:
+    success: bool
+    message: str
+    rotation: float  # angle of the commanded rotation (rad)
+    error: float = 0.0  # angle between the executed and the commanded z_w (rad)
+    rotation_matrix: np.ndarray | None = None  # executed R_e, old {W} -> new {W} axes
+    pivot: np.ndarray | None = None  # in the old {W}
+
+
+class ManipulatorModel:
+    """Owns the true plate in {W}; ``align(normal)`` moves the wrist and updates ``plate``."""
+
+    def __init__(self, plate: Plate, em: float = math.radians(3.0), em_mode: str = "fixed",
+                 max_rotation: float = math.radians(45.0), seed: int | None = 0):
+        if em_mode not in EM_MODES:
+            raise AlignmentError(f"em_mode must be one of {EM_MODES}, got {em_mode!r}")
+        if not (math.isfinite(em) and em >= 0):
+            raise AlignmentError(f"Em must be a finite angle >= 0 rad, got {em!r}")
+        if not (math.isfinite(max_rotation) and max_rotation > 0):
+            raise AlignmentError(f"max_rotation must be a finite positive angle, got {max_rotation!r}")
+        self._plate = plate
+        self.em = float(em)
+        self.em_mode = em_mode
+        self.max_rotation = float(max_rotation)
+        self.rng = np.random.default_rng(seed)
+        self.alignments = 0
+        self._lock = threading.Lock()
+
+    @property
+    def plate(self) -> Plate:
+        return self._plate
+
+    @plate.setter
+    def plate(self, plate: Plate) -> None:
+        with self._lock:
+            self._plate = plate
+
+    def align(self, normal) -> AlignResult:
+        """Turns z_w parallel to ``normal`` (in the current {W}); returns what was done. Refusals
+        (bad normal, rotation above max_rotation, wrist axis parallel to the plate) change nothing."""
+        n = np.asarray(normal, dtype=float).reshape(-1)
+        if n.shape != (3,) or not np.isfinite(n).all() or not np.linalg.norm(n) > 1e-9:
+            return AlignResult(False, f"normal must be a finite non-zero 3-vector, got {np.asarray(normal).tolist()!r}", 0.0)
+        n = n / np.linalg.norm(n)
+        want = n if n[2] >= 0 else -n  # z_w points from the sensor toward the plate
+        commanded = rotation_between([0.0, 0.0, 1.0], want)
+        angle = math.atan2(float(np.linalg.norm(np.cross([0.0, 0.0, 1.0], want))), float(want[2]))
+        if angle > self.max_rotation:
+            return AlignResult(False, f"refused: the rotation {math.degrees(angle):.3f} deg exceeds the limit "
+                                      f"{math.degrees(self.max_rotation):.3f} deg", angle)
+        with self._lock:
+            plate = self._plate
+            nz = float(plate.normal[2])
+            if abs(nz) < 1e-9:
+                return AlignResult(False, "refused: the wrist axis does not meet the plate (axis parallel to it)", angle)
+            pivot = np.array([0.0, 0.0, float(plate.plane.offset) / nz])
+            if pivot[2] <= 0:
+                return AlignResult(False, "refused: the plate is behind the wrist", angle)
+            err = self._draw_error()
+            phi = float(self.rng.uniform(0.0, 2.0 * math.pi))
+            # Error axis perpendicular to the requested direction, at angle phi around it.
+            e1 = np.cross(want, [1.0, 0.0, 0.0])
+            if np.linalg.norm(e1) < 1e-6:
+                e1 = np.cross(want, [0.0, 1.0, 0.0])
+            e1 /= np.linalg.norm(e1)
+            e2 = np.cross(want, e1)
+            err_axis = math.cos(phi) * e1 + math.sin(phi) * e2
+            executed = axis_angle(err_axis, err) @ commanded if err > 0 else commanded
+            # New {W}: axes executed[:, i], origin pivot - executed @ pivot (a rotation about the pivot).
+            origin = pivot - executed @ pivot
+            # A plate point x (old {W}) in the new {W}: R^T (x - origin).
+            self._plate = plate.transformed(executed.T, -executed.T @ origin)
+            self.alignments += 1
+        return AlignResult(True, f"aligned: turned {math.degrees(angle):.3f} deg (mechanical error "
+                                 f"{math.degrees(err):.3f} deg)", angle, err, executed, pivot)
+
+    def _draw_error(self) -> float:
+        if self.em == 0.0:
+            return 0.0
+        if self.em_mode == "fixed":
+            return self.em
+        return float(self.rng.uniform(0.0, self.em))
