@@ -1,0 +1,148 @@
+"""Helpers shared by the plane estimators (estimators.py): input handling, the noise scale, the
+least-squares normal covariance and the final PlaneEstimate.
+
+Pure numpy, no rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from .geometry import GeometryError, InsufficientPointsError, NonFiniteInputError, Sweep
+from .plane_fit import PlaneEstimate, check_points, pca_fit
+
+# The paper's LRF noise: uniform in +-10 mm along each beam (Table 1), i.e. sigma = 10 mm / sqrt(3).
+PAPER_NOISE_HALF_WIDTH = 0.010
+DEFAULT_SIGMA = PAPER_NOISE_HALF_WIDTH / math.sqrt(3.0)
+
+
+class BeamsRequiredError(GeometryError):
+    """A range-space estimator (range_ml, minimax) was given bare points: it needs each point's
+    beam origin and direction, i.e. a Sweep."""
+
+
+def split_input(data, viewpoint=None):
+    """(points, sweep or None, viewpoint) from a Sweep or an (n, 3) array.
+
+    The viewpoint (where the normal points to) is, in this order: the one given, the mean beam
+    origin of a Sweep, the frame origin (the wrist)."""
+    if isinstance(data, Sweep):
+        pts = data.points
+        if viewpoint is None and len(data) > 0:
+            viewpoint = np.asarray(data.origins, dtype=float).mean(axis=0)
+        return np.asarray(pts, dtype=float), data, viewpoint
+    return np.asarray(data, dtype=float), None, viewpoint
+
+
+def check_sweep(sweep: Sweep | None, method: str):
+    """(points, origins, directions) of a sweep as float arrays, checked; raises
+    BeamsRequiredError without a sweep and the typed geometry errors for bad arrays."""
+    if sweep is None:
+        raise BeamsRequiredError(
+            f"method {method!r} fits in range space and needs each point's beam: pass a Sweep "
+            "(points, origins, directions, ranges), not bare points"
+        )
+    p = check_points(sweep.points)
+    o = np.asarray(sweep.origins, dtype=float)
+    u = np.asarray(sweep.directions, dtype=float)
+    if o.shape != p.shape or u.shape != p.shape:
+        raise InsufficientPointsError(
+            f"sweep origins {o.shape} and directions {u.shape} must match its points {p.shape}"
+        )
+    if not (np.isfinite(o).all() and np.isfinite(u).all()):
+        raise NonFiniteInputError("sweep origins or directions contain NaN or inf")
+    return p, o, u
+
+
+def tangent_basis(n):
+    """Two unit vectors (e1, e2) completing the unit vector n to a right-handed orthonormal basis."""
+    n = np.asarray(n, dtype=float)
+    k = int(np.argmin(np.abs(n)))
+    a = np.zeros(3)
+    a[k] = 1.0
+    e1 = np.cross(n, a)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(n, e1)
+
+
+def ls_normal_covariance(points, normal, sigma2: float) -> np.ndarray:
+    """First-order covariance (3x3, rad^2) of the normal of a least-squares plane through
+    ``points`` when each point has independent noise of variance ``sigma2`` along the normal:
+    sigma2 (J^T J)^-1 in the tangent plane, J the centred in-plane coordinates."""
+    p = np.asarray(points, dtype=float)
+    e1, e2 = tangent_basis(normal)
+    c = p - p.mean(axis=0)
+    j = np.stack([c @ e1, c @ e2], axis=1)
+    if sigma2 == 0.0:
+        return np.zeros((3, 3))
+    jtj = j.T @ j
+    try:
+        cab = sigma2 * np.linalg.inv(jtj)
+    except np.linalg.LinAlgError:
+        cab = np.diag([np.inf, np.inf])
+    e = np.stack([e1, e2], axis=1)
+    return e @ cab @ e.T
+
+
+def spectrum(points) -> np.ndarray:
+    """Ascending eigenvalues of the (Bessel) covariance of the points, raising the typed error
+    for points that do not span a plane (via pca_fit)."""
+    return pca_fit(points).eigenvalues
+
+
+def finish(
+    normal,
+    offset: float,
+    points: np.ndarray,
+    inliers: np.ndarray | None,
+    method: str,
+    t0: float,
+    viewpoint=None,
+    eigenvalues=None,
+    normal_covariance=None,
+) -> PlaneEstimate:
+    """The PlaneEstimate of the plane ``normal . x = offset`` fitted to ``points[inliers]``.
+
+    The normal is turned toward ``viewpoint`` (default the frame origin); ``point`` is the mean of
+    the inliers projected onto the plane (so that normal . point = offset); ``rms_residual`` is the
+    rms orthogonal distance of the inliers; ``eigenvalues`` default to those of the inliers'
+    covariance."""
+    n = np.asarray(normal, dtype=float)
+    n = n / np.linalg.norm(n)
+    d = float(offset)
+    pin = points if inliers is None else points[inliers]
+    mean = pin.mean(axis=0)
+    vp = np.zeros(3) if viewpoint is None else np.asarray(viewpoint, dtype=float)
+    if float(n @ (vp - mean)) < 0.0:
+        n, d = -n, -d
+    res = pin @ n - d
+    point = mean - (float(mean @ n) - d) * n
+    if eigenvalues is None:
+        eigenvalues = spectrum(pin)
+    if normal_covariance is None:
+        normal_covariance = ls_normal_covariance(pin, n, float(res @ res) / max(len(pin) - 3, 1))
+    if inliers is None:
+        inliers = np.ones(len(points), dtype=bool)
+    return PlaneEstimate(
+        point=point,
+        normal=n,
+        offset=d,
+        eigenvalues=np.asarray(eigenvalues, dtype=float),
+        normal_covariance=np.asarray(normal_covariance, dtype=float),
+        plane_angle=math.acos(min(1.0, abs(float(n[2])))),
+        rms_residual=math.sqrt(float(res @ res) / len(pin)),
+        num_points=int(len(points)),
+        num_inliers=int(np.count_nonzero(inliers)),
+        method=method,
+        compute_time=time.perf_counter() - t0,
+        inliers=inliers,
+    )
+
+
+def make_rng(seed=None, rng=None) -> np.random.Generator:
+    if rng is not None:
+        return rng
+    return np.random.default_rng(seed)

@@ -1,0 +1,150 @@
+"""The 3D Hough transform plane (the paper's Sec. 4.3 (alpha, beta, d) accumulator), vectorised
+and coarse-to-fine.
+
+The normal is n(alpha, beta) = R0 (sin b cos a, -sin a, cos a cos b) = R0 Ry(beta) Rx(alpha) z:
+alpha and beta are tilts about two axes perpendicular to a reference axis R0 z (by default the
+direction from the points toward the viewpoint, i.e. the sensor), so the parametrisation has no
+pole anywhere near a plate the sensor can see. d is the signed distance of the plane from a
+reference point (the median of the points).
+
+Level 0 votes with a random subset of the points over the whole hemisphere (alpha, beta in
+(-90, 90) deg) at ``coarse_step``; each further level votes with more points over a window of
++-``window`` previous cells around the peak at a step ``refine`` times finer, down to
+``final_step``. Each point votes for every (alpha, beta) cell of the level into the two nearest d
+bins with linear weights (np.bincount), so the peak is defined below the d bin width. Loops run
+over the levels only.
+
+With ``refit`` (default), the points within ``threshold`` of the peak plane get a least-squares
+(PCA) refit, as Hough-then-fit pipelines do; ``refit=False`` returns the accumulator peak itself
+(grid- and noise-limited, like the paper's).
+
+Pure numpy, no rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from .fit_common import DEFAULT_SIGMA, finish, make_rng, split_input, tangent_basis
+from .plane_fit import check_points, pca_fit
+
+
+def _normals(r0, alpha, beta):
+    """Unit normals for the (alpha, beta) grid (flattened, alpha-major): (len(a) * len(b), 3)."""
+    a, b = np.meshgrid(alpha, beta, indexing="ij")
+    ca = np.cos(a).ravel()
+    local = np.stack([np.sin(b).ravel() * ca, -np.sin(a).ravel(), np.cos(b).ravel() * ca], axis=1)
+    return local @ r0.T
+
+
+def _vote(normals, qt, width, d_center, half_bins):
+    """Soft votes of the points qt (3, k) (relative to the reference point) for the planes
+    n . q = d_center + j * width, j = -half_bins..half_bins, for each normal. Returns the
+    accumulator (len(normals), 2 * half_bins + 1)."""
+    nb = 2 * half_bins + 1
+    x = normals @ qt
+    x -= d_center
+    x *= 1.0 / width
+    x += half_bins
+    i0 = np.floor(x)
+    f = x - i0
+    i0 = i0.astype(np.int64)
+    ok = (i0 >= 0) & (i0 < nb - 1)
+    rows = np.broadcast_to(np.arange(normals.shape[0])[:, None] * nb, x.shape)
+    flat = (rows + i0)[ok]
+    f = f[ok]
+    size = normals.shape[0] * nb
+    acc = np.bincount(flat, weights=1.0 - f, minlength=size)
+    acc[1:] += np.bincount(flat, weights=f, minlength=size)[:-1]
+    return acc.reshape(normals.shape[0], nb)
+
+
+def hough_fit(
+    data,
+    sigma: float = DEFAULT_SIGMA,
+    threshold: float | None = None,
+    coarse_step: float = math.radians(5.0),
+    final_step: float = math.radians(0.01),
+    refine: int = 4,
+    window: float = 1.5,
+    coarse_points: int = 512,
+    level_points: int = 2048,
+    axis=None,
+    refit: bool = True,
+    seed=0,
+    rng: np.random.Generator | None = None,
+    viewpoint=None,
+):
+    """The (alpha, beta, d) Hough plane, coarse to fine (see the module doc). Angles in rad,
+    ``sigma``/``threshold`` in m (threshold default 2 sigma: the inlier band of the refit and the
+    smallest d bin). ``axis``: the reference direction of the parametrisation (default: from the
+    points' median toward the viewpoint). ``seed`` fixes the point subsets (deterministic by
+    default)."""
+    t0 = time.perf_counter()
+    points, _, viewpoint = split_input(data, viewpoint)
+    p = check_points(points)
+    pca_fit(p)  # the typed errors for coincident or collinear input
+    if not (0 < final_step <= coarse_step and refine >= 2):
+        raise ValueError("need 0 < final_step <= coarse_step and refine >= 2")
+    thr = 2.0 * sigma if threshold is None else float(threshold)
+    g = make_rng(seed, rng)
+    ref = np.median(p, axis=0)
+    q = p - ref
+    if axis is None:
+        vp = np.zeros(3) if viewpoint is None else np.asarray(viewpoint, dtype=float)
+        axis = vp - ref
+    axis = np.asarray(axis, dtype=float)
+    axis = axis / np.linalg.norm(axis)
+    e1, e2 = tangent_basis(axis)
+    r0 = np.stack([e1, e2, axis], axis=1)
+    radius = float(np.percentile(np.sqrt(np.einsum("ij,ij->i", q, q)), 95))
+    n_all = p.shape[0]
+
+    def subset(k):
+        if k >= n_all:
+            return np.ascontiguousarray(q.T)
+        return np.ascontiguousarray(q[g.choice(n_all, size=k, replace=False)].T)
+
+    # Level 0: the hemisphere.
+    step = coarse_step
+    cells = int(math.ceil(math.pi / step))
+    grid = (np.arange(cells) - (cells - 1) / 2.0) * step
+    width = max(thr, radius * step)
+    qmax = float(np.sqrt(np.einsum("ij,ij->i", q, q)).max())
+    half = int(math.ceil(qmax / width)) + 1
+    normals = _normals(r0, grid, grid)
+    acc = _vote(normals, subset(coarse_points), width, 0.0, half)
+    gi, di = np.unravel_index(int(np.argmax(acc)), acc.shape)
+    a0, b0 = grid[gi // cells], grid[gi % cells]
+    d0 = (di - half) * width
+    # Finer levels: a window around the peak.
+    while step > final_step * (1.0 + 1e-9):
+        new = max(step / refine, final_step)
+        k = int(math.ceil(window * step / new))
+        offs = np.arange(-k, k + 1) * new
+        alpha, beta = a0 + offs, b0 + offs
+        normals = _normals(r0, alpha, beta)
+        width_new = max(thr, radius * new)
+        # d window: the old bin and the spread a tilt of the window can add.
+        half = int(math.ceil((width + radius * math.sin(window * step * 1.5)) / width_new)) + 1
+        step, width = new, width_new
+        npts = level_points if step > final_step * refine else n_all
+        acc = _vote(normals, subset(npts), width, d0, half)
+        gi, di = np.unravel_index(int(np.argmax(acc)), acc.shape)
+        a0, b0 = alpha[gi // offs.size], beta[gi % offs.size]
+        d0 = d0 + (di - half) * width
+    n = _normals(r0, np.array([a0]), np.array([b0]))[0]
+    d = d0 + float(n @ ref)
+    inl = np.abs(p @ n - d) < thr
+    if refit:
+        for _ in range(3):
+            est = pca_fit(p[inl])
+            n, d = est.normal, est.offset
+            new_inl = np.abs(p @ n - d) < thr
+            if np.array_equal(new_inl, inl):
+                break
+            inl = new_inl
+    return finish(n, d, p, inl, "hough", t0, viewpoint)

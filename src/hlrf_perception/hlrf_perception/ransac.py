@@ -1,0 +1,199 @@
+"""RANSAC planes: the paper's (Sec. 4.3) and a robust modern variant (MSAC scoring, adaptive
+number of hypotheses, batched evaluation, local optimisation by least-squares refits).
+
+Pure numpy, no rclpy. Loops run over batches of hypotheses, never over points.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from .fit_common import DEFAULT_SIGMA, finish, ls_normal_covariance, make_rng, split_input
+from .geometry import CollinearPointsError, Sweep
+from .plane_fit import check_points, pca_fit
+
+# The paper's RANSAC parameters (Table 5): inlier ratio, success probability, sample size.
+PAPER_INLIER_RATIO = 0.955
+PAPER_PROBABILITY = 0.999
+SAMPLE_SIZE = 3
+
+# A sample is degenerate (collinear) when |(b - a) x (c - a)| <= this * |b - a| |c - a|.
+_DEGENERATE_SINE = 1e-9
+
+
+def ransac_iterations(inlier_ratio: float, probability: float, sample_size: int = SAMPLE_SIZE) -> int:
+    """The N of P = 1 - (1 - alpha^m)^N: the number of samples that draw at least one all-inlier
+    sample with probability P (the paper: alpha = 0.955, P = 0.999, m = 3 -> N = 4)."""
+    if not 0.0 < probability < 1.0:
+        raise ValueError(f"probability must be in (0, 1), got {probability!r}")
+    if not 0.0 < inlier_ratio <= 1.0:
+        raise ValueError(f"inlier ratio must be in (0, 1], got {inlier_ratio!r}")
+    good = inlier_ratio**sample_size
+    if good >= 1.0:
+        return 1
+    return max(1, int(math.ceil(math.log(1.0 - probability) / math.log(1.0 - good))))
+
+
+def sample_planes(p: np.ndarray, rng: np.random.Generator, count: int):
+    """``count`` planes through 3 random points each: unit normals (k, 3), offsets (k,), with the
+    degenerate (collinear or repeated-point) samples dropped, so k <= count."""
+    idx = rng.integers(0, p.shape[0], size=(count, 3))
+    a, b, c = p[idx[:, 0]], p[idx[:, 1]], p[idx[:, 2]]
+    ab, ac = b - a, c - a
+    nrm = np.cross(ab, ac)
+    size = np.linalg.norm(nrm, axis=1)
+    ok = size > _DEGENERATE_SINE * np.linalg.norm(ab, axis=1) * np.linalg.norm(ac, axis=1)
+    nrm = nrm[ok] / size[ok, None]
+    return nrm, np.einsum("ij,ij->i", nrm, a[ok])
+
+
+def _planes_or_raise(p, rng, count, max_draws=50):
+    for _ in range(max_draws):
+        normals, offsets = sample_planes(p, rng, count)
+        if len(normals):
+            return normals, offsets
+    raise CollinearPointsError(f"{max_draws * count} random samples of 3 of the {len(p)} points were all collinear")
+
+
+def ransac_fit(
+    data,
+    sigma: float = DEFAULT_SIGMA,
+    threshold: float | None = None,
+    inlier_ratio: float = PAPER_INLIER_RATIO,
+    probability: float = PAPER_PROBABILITY,
+    iterations: int | None = None,
+    refit: bool = False,
+    seed=None,
+    rng: np.random.Generator | None = None,
+    viewpoint=None,
+):
+    """The paper's RANSAC (Sec. 4.3): N planes through 3 random points, N from
+    P = 1 - (1 - alpha^3)^N (alpha = 0.955, P = 0.999: N = 4), inliers within ``threshold``
+    (default 2 sigma; sigma defaults to the paper's uniform +-10 mm, 10/sqrt(3) mm) of the plane;
+    the plane with the most inliers wins and is returned as it is (``refit=True`` adds a
+    least-squares refit on its inliers, which the paper does not do).
+    ``seed`` or ``rng`` make the draw reproducible."""
+    t0 = time.perf_counter()
+    points, _, viewpoint = split_input(data, viewpoint)
+    p = check_points(points)
+    pca_fit(p)  # the typed errors for coincident or collinear input
+    thr = 2.0 * sigma if threshold is None else float(threshold)
+    n_iter = ransac_iterations(inlier_ratio, probability) if iterations is None else int(iterations)
+    g = make_rng(seed, rng)
+    normals, offsets = _planes_or_raise(p, g, n_iter)
+    counts = (np.abs(normals @ p.T - offsets[:, None]) < thr).sum(axis=1)
+    best = int(np.argmax(counts))
+    n, d = normals[best], float(offsets[best])
+    inl = np.abs(p @ n - d) < thr
+    if refit:
+        est = pca_fit(p[inl])
+        n, d = est.normal, est.offset
+        inl = np.abs(p @ n - d) < thr
+        return finish(n, d, p, inl, "ransac", t0, viewpoint)
+    # The 3-point plane's covariance: its 3 points carry the inliers' residual variance.
+    pin = p[inl]
+    res = pin @ n - d
+    s2 = float(res @ res) / max(len(pin) - 3, 1)
+    return finish(n, d, p, inl, "ransac", t0, viewpoint, normal_covariance=ls_normal_covariance(_last_sample(p, g, n, d), n, s2))
+
+
+def _last_sample(p, g, n, d):
+    """The three points nearest the winning plane stand in for its sample (the draw is not kept)."""
+    r = np.abs(p @ n - d)
+    return p[np.argpartition(r, 2)[:3]]
+
+
+def msac_fit(
+    data,
+    sigma: float = DEFAULT_SIGMA,
+    threshold: float | None = None,
+    probability: float = 0.9999,
+    batch: int = 32,
+    max_iterations: int = 2000,
+    eval_points: int = 256,
+    local_iterations: int = 4,
+    refit: str = "pca",
+    seed=None,
+    rng: np.random.Generator | None = None,
+    viewpoint=None,
+):
+    """MSAC: planes through 3 random points, drawn and scored ``batch`` at a time; each scored by
+    the truncated quadratic sum(min(r^2, t^2)) on a fixed random subset of ``eval_points`` points;
+    the number of hypotheses adapts to the best inlier ratio w seen so far
+    (N = log(1 - P) / log(1 - w^3), at most ``max_iterations``); then local optimisation: a
+    least-squares refit on the inliers of all points and a new inlier set, repeated until the set
+    stops changing (at most ``local_iterations`` times).
+
+    ``refit``: "pca" (orthogonal least squares, default) or "range_ml" (the range-space ML plane
+    on the inliers; needs a Sweep). ``threshold`` t defaults to 2 sigma.
+    """
+    t0 = time.perf_counter()
+    points, sweep, viewpoint = split_input(data, viewpoint)
+    p = check_points(points)
+    pca_fit(p)  # the typed errors for coincident or collinear input
+    if refit not in ("pca", "range_ml"):
+        raise ValueError(f"refit must be 'pca' or 'range_ml', got {refit!r}")
+    thr = 2.0 * sigma if threshold is None else float(threshold)
+    t2 = thr * thr
+    g = make_rng(seed, rng)
+    n_all = p.shape[0]
+    sub = p if n_all <= eval_points else p[g.choice(n_all, size=eval_points, replace=False)]
+    sub_t = np.ascontiguousarray(sub.T)
+    best_score, best_n, best_d, best_w = np.inf, None, 0.0, 0.0
+    drawn = 0
+    needed = max_iterations
+    log1p = math.log(1.0 - probability)
+    while drawn < needed:
+        normals, offsets = sample_planes(p, g, batch)
+        drawn += batch
+        if not len(normals):
+            continue
+        r = normals @ sub_t - offsets[:, None]
+        r *= r
+        np.minimum(r, t2, out=r)
+        score = r.sum(axis=1)
+        k = int(np.argmin(score))
+        if score[k] < best_score:
+            best_score, best_n, best_d = float(score[k]), normals[k], float(offsets[k])
+            best_w = float(np.count_nonzero(r[k] < t2)) / sub.shape[0]
+            good = best_w**SAMPLE_SIZE
+            needed = max_iterations if good <= 0.0 else (
+                drawn if good >= 1.0 else min(max_iterations, int(math.ceil(log1p / math.log(1.0 - good))))
+            )
+    if best_n is None:
+        raise CollinearPointsError(f"{drawn} random samples of 3 of the {n_all} points were all collinear")
+    n, d = best_n, best_d
+    inl = np.abs(p @ n - d) < thr
+    est = None
+    for _ in range(max(1, local_iterations)):
+        if refit == "range_ml":
+            from .range_fit import range_ml_fit
+
+            est = range_ml_fit(_sub_sweep(sweep, inl))
+        else:
+            est = pca_fit(p[inl])
+        n, d = est.normal, est.offset
+        new = np.abs(p @ n - d) < thr
+        if np.array_equal(new, inl):
+            break
+        inl = new
+    cov = est.normal_covariance if est.num_points == np.count_nonzero(inl) else None
+    return finish(n, d, p, inl, "msac", t0, viewpoint, normal_covariance=cov)
+
+
+def _sub_sweep(sweep: Sweep | None, mask: np.ndarray) -> Sweep:
+    from .fit_common import check_sweep
+
+    check_sweep(sweep, "msac with refit='range_ml'")
+    return Sweep(
+        points=sweep.points[mask],
+        origins=sweep.origins[mask],
+        directions=sweep.directions[mask],
+        ranges=sweep.ranges[mask],
+        scan_index=sweep.scan_index[mask],
+        wrist_angles=sweep.wrist_angles,
+        frame_id=sweep.frame_id,
+    )
