@@ -17,7 +17,7 @@ EXPECTED = {
     "hlrf_driver": [],
     "hlrf_perception": [],
     "hlrf_alignment": [],
-    "hlrf_sim": [],
+    "hlrf_sim": ["sim_node"],
     "hlrf_bringup": ["demo"],
 }
 

@@ -6,6 +6,7 @@ PACKAGE = "hlrf_sim"
 
 # Console scripts: installed under lib/hlrf_sim/ so that `ros2 run hlrf_sim EXE` finds them.
 CONSOLE_SCRIPTS = [
+    "sim_node = hlrf_sim.sim_node:main",
 ]
 
 setup(

@@ -1,0 +1,129 @@
+"""The whole simulated cell in one object: plate + LRF + wrist + manipulator, sharing one time base.
+
+Pure Python + numpy, no rclpy; ``sim_node`` (topics) and the serial emulators (through
+:meth:`Simulation.scan_mm_at`) both drive this. Times are seconds on one monotonic clock chosen
+by the caller (sim_node uses ``time.monotonic()`` in real time, as the pty server does).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hlrf_perception.geometry import Mounting
+
+from .manipulator import AlignResult, ManipulatorModel
+from .noise import Outliers, make_noise
+from .world import UBG, LrfModel, Plate, Reading
+from .wrist import WristModel
+
+
+@dataclass
+class SimConfig:
+    """Every knob of the simulation (sim_node exposes each as a parameter of the same name)."""
+
+    plate_tilt: float = 0.0  # θp (rad) about an axis parallel to x_w
+    plate_distance: float = 0.8  # along z_w (m)
+    plate_size: tuple = (2.0, 2.0)  # (along x_w, along the tilted y) m; 0 = unbounded
+    plate_point: tuple = ()  # optional: a point of the plate in {W} (overrides tilt/distance)
+    plate_normal: tuple = ()  # optional: its normal (toward the sensor)
+    mounting_translation: tuple = (0.0, 0.115, 0.0)
+    mounting_rpy: tuple = (-math.pi / 2.0, -math.pi / 2.0, 0.0)
+    noise: str = "uniform"
+    noise_half_width: float = 0.010
+    noise_sigma: float = 0.005
+    ubg_near_limit: float = 1.0
+    ubg_near_half_width: float = 0.010
+    ubg_far_fraction: float = 0.01
+    ubg_distribution: str = "uniform"
+    dropout_rate: float = 0.0
+    dropout_codes: tuple = (0, 1, 2)
+    gross_rate: float = 0.0
+    gross_min: float = 0.05
+    gross_max: float = 1.0
+    seed: int = 0
+    scan_period: float = 0.025
+    wrist_max_velocity: float = 2.0
+    wrist_max_acceleration: float = 8.0
+    wrist_settle_time: float = 0.05
+    wrist_lower_limit: float = 0.0
+    wrist_upper_limit: float = math.radians(300.0)
+    wrist_initial: float = 0.0
+    em: float = math.radians(3.0)
+    em_mode: str = "fixed"
+    max_alignment_rotation: float = math.radians(45.0)
+
+    def plate(self) -> Plate:
+        if len(self.plate_normal) or len(self.plate_point):
+            if len(self.plate_normal) != 3 or len(self.plate_point) != 3:
+                raise ValueError("plate_point and plate_normal must both be 3 numbers (or both empty)")
+            return Plate.from_point_normal(self.plate_point, self.plate_normal, size=tuple(self.plate_size))
+        return Plate.paper(self.plate_tilt, self.plate_distance, size=tuple(self.plate_size))
+
+    def mounting(self) -> Mounting:
+        if len(self.mounting_translation) != 3 or len(self.mounting_rpy) != 3:
+            raise ValueError("mounting_translation and mounting_rpy must be 3 numbers each")
+        r, p, y = (float(v) for v in self.mounting_rpy)
+        return Mounting(translation=tuple(float(v) for v in self.mounting_translation), roll=r, pitch=p, yaw=y)
+
+
+class Simulation:
+    def __init__(self, config: SimConfig = SimConfig()):
+        c = config
+        if not (math.isfinite(c.scan_period) and c.scan_period > 0):
+            raise ValueError(f"scan_period must be > 0 s, got {c.scan_period!r}")
+        self.config = c
+        self.spec = UBG
+        # Independent streams for the sensor and the manipulator, both from the one seed.
+        ss = np.random.SeedSequence(int(c.seed))
+        lrf_seed, arm_seed = ss.spawn(2)
+        plate = c.plate()
+        self.manipulator = ManipulatorModel(plate, em=c.em, em_mode=c.em_mode,
+                                            max_rotation=c.max_alignment_rotation, seed=arm_seed)
+        noise = make_noise(c.noise, half_width=c.noise_half_width, sigma=c.noise_sigma, near_limit=c.ubg_near_limit,
+                           near_half_width=c.ubg_near_half_width, far_fraction=c.ubg_far_fraction,
+                           distribution=c.ubg_distribution)
+        outliers = Outliers(c.dropout_rate, tuple(c.dropout_codes), c.gross_rate, c.gross_min, c.gross_max)
+        self.lrf = LrfModel(plate, c.mounting(), noise, outliers, seed=lrf_seed)
+        self.wrist = WristModel(c.wrist_max_velocity, c.wrist_max_acceleration, c.wrist_settle_time,
+                                c.wrist_lower_limit, c.wrist_upper_limit, c.wrist_initial)
+        self.scan_period = float(c.scan_period)
+        self.time_increment = self.scan_period / self.spec.ares
+        self._lock = threading.Lock()
+        self.plate_version = 0
+
+    @property
+    def plate(self) -> Plate:
+        """The true plate in {W} (wrist at angle 0), evaluation only."""
+        return self.lrf.plate
+
+    def beam_times(self, t_first: float) -> np.ndarray:
+        """Time of each of the 682 beams of a scan whose first beam (step AMIN) is at t_first."""
+        return t_first + np.arange(self.spec.num_beams) * self.time_increment
+
+    def scan(self, t_first: float) -> Reading:
+        """A full scan whose first beam is measured at ``t_first``; each beam uses the wrist angle
+        at its own time (the mirror turns one step per scan_period / 1024)."""
+        psi = self.wrist.positions(self.beam_times(t_first))
+        if np.all(psi == psi[0]):
+            return self.lrf.scan_reading(float(psi[0]))
+        return self.lrf.scan_reading(psi)
+
+    def scan_mm_at(self, now: float) -> np.ndarray:
+        """For the SCIP emulator: the 769-value (steps 0..768) uint32 scan whose step-0 time is
+        ``now`` (the SCIP timestamp is the time of step 0)."""
+        t_first = now + self.spec.amin * self.time_increment
+        out = np.full(self.spec.last_step + 1, 19, dtype=np.uint32)
+        out[self.spec.amin:self.spec.amax + 1] = self.scan(t_first).mm
+        return out
+
+    def align(self, normal) -> AlignResult:
+        with self._lock:
+            res = self.manipulator.align(normal)
+            if res.success:
+                self.lrf.plate = self.manipulator.plate
+                self.plate_version += 1
+            return res
