@@ -97,9 +97,12 @@ class ManipulatorModel:
     def align(self, normal) -> AlignResult:
         """Turns z_w parallel to ``normal`` (in the current {W}); returns what was done. Refusals
         (bad normal, rotation above max_rotation, wrist axis parallel to the plate) change nothing."""
-        n = np.asarray(normal, dtype=float).reshape(-1)
+        try:
+            n = np.asarray(normal, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            n = np.zeros(0)
         if n.shape != (3,) or not np.isfinite(n).all() or not np.linalg.norm(n) > 1e-9:
-            return AlignResult(False, f"normal must be a finite non-zero 3-vector, got {np.asarray(normal).tolist()!r}", 0.0)
+            return AlignResult(False, f"normal must be a finite non-zero 3-vector, got {normal!r}", 0.0)
         n = n / np.linalg.norm(n)
         want = n if n[2] >= 0 else -n  # z_w points from the sensor toward the plate
         commanded = rotation_between([0.0, 0.0, 1.0], want)
