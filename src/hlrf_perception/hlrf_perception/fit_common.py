@@ -24,6 +24,12 @@ class BeamsRequiredError(GeometryError):
     beam origin and direction, i.e. a Sweep."""
 
 
+def mean_point(p: np.ndarray) -> np.ndarray:
+    """The mean of (n, 3) points as one matrix-vector product (ndarray.mean(axis=0) on a
+    (4104, 3) array is ~10x slower)."""
+    return np.full(p.shape[0], 1.0 / p.shape[0]) @ p
+
+
 def split_input(data, viewpoint=None):
     """(points, sweep or None, viewpoint) from a Sweep or an (n, 3) array.
 
@@ -32,7 +38,7 @@ def split_input(data, viewpoint=None):
     if isinstance(data, Sweep):
         pts = data.points
         if viewpoint is None and len(data) > 0:
-            viewpoint = np.asarray(data.origins, dtype=float).mean(axis=0)
+            viewpoint = mean_point(np.asarray(data.origins, dtype=float))
         return np.asarray(pts, dtype=float), data, viewpoint
     return np.asarray(data, dtype=float), None, viewpoint
 
@@ -58,14 +64,21 @@ def check_sweep(sweep: Sweep | None, method: str):
 
 
 def tangent_basis(n):
-    """Two unit vectors (e1, e2) completing the unit vector n to a right-handed orthonormal basis."""
-    n = np.asarray(n, dtype=float)
-    k = int(np.argmin(np.abs(n)))
-    a = np.zeros(3)
-    a[k] = 1.0
-    e1 = np.cross(n, a)
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(n, e1)
+    """Two unit vectors (e1, e2) completing the unit vector n to a right-handed orthonormal
+    basis (plain-float arithmetic: this sits in the inner loop of the Gauss-Newton fits)."""
+    x, y, z = float(n[0]), float(n[1]), float(n[2])
+    ax, ay, az = abs(x), abs(y), abs(z)
+    # e1 = n x (the coordinate axis least aligned with n), normalised.
+    if ax <= ay and ax <= az:
+        e1 = (0.0, z, -y)
+    elif ay <= az:
+        e1 = (-z, 0.0, x)
+    else:
+        e1 = (y, -x, 0.0)
+    inv = 1.0 / math.sqrt(e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2])
+    e1 = (e1[0] * inv, e1[1] * inv, e1[2] * inv)
+    e2 = (y * e1[2] - z * e1[1], z * e1[0] - x * e1[2], x * e1[1] - y * e1[0])
+    return np.array(e1), np.array(e2)
 
 
 def ls_normal_covariance(points, normal, sigma2: float) -> np.ndarray:
@@ -74,7 +87,7 @@ def ls_normal_covariance(points, normal, sigma2: float) -> np.ndarray:
     sigma2 (J^T J)^-1 in the tangent plane, J the centred in-plane coordinates."""
     p = np.asarray(points, dtype=float)
     e1, e2 = tangent_basis(normal)
-    c = p - p.mean(axis=0)
+    c = p - mean_point(p)
     j = np.stack([c @ e1, c @ e2], axis=1)
     if sigma2 == 0.0:
         return np.zeros((3, 3))
@@ -114,7 +127,7 @@ def finish(
     n = n / np.linalg.norm(n)
     d = float(offset)
     pin = points if inliers is None else points[inliers]
-    mean = pin.mean(axis=0)
+    mean = mean_point(pin)
     vp = np.zeros(3) if viewpoint is None else np.asarray(viewpoint, dtype=float)
     if float(n @ (vp - mean)) < 0.0:
         n, d = -n, -d

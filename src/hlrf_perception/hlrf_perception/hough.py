@@ -41,37 +41,46 @@ def _normals(r0, alpha, beta):
 
 
 def _vote(normals, qt, width, d_center, half_bins):
-    """Soft votes of the points qt (3, k) (relative to the reference point) for the planes
-    n . q = d_center + j * width, j = -half_bins..half_bins, for each normal. Returns the
-    accumulator (len(normals), 2 * half_bins + 1)."""
+    """Soft votes of the points qt (3, k) (float32, relative to the reference point) for the
+    planes n . q = d_center + j * width, j = -half_bins..half_bins, for each normal: each point
+    adds 1 - f and f to the two bins around its d. Returns the accumulator
+    (len(normals), 2 * half_bins + 1); votes beyond the d window are clipped into the two edge
+    bins on either side, which are zeroed (so the window has half_bins - 2 usable bins a side).
+
+    float32 on purpose: it halves the memory traffic of this, the hot loop, and its 1e-7
+    relative error is far below a d bin (>= the inlier threshold)."""
     nb = 2 * half_bins + 1
-    x = normals @ qt
-    x -= d_center
-    x *= 1.0 / width
-    x += half_bins
+    g = normals.shape[0]
+    x = normals.astype(np.float32) @ qt
+    x *= np.float32(1.0 / width)
+    x += np.float32(half_bins - d_center / width)
     i0 = np.floor(x)
-    f = x - i0
-    i0 = i0.astype(np.int64)
-    ok = (i0 >= 0) & (i0 < nb - 1)
-    rows = np.broadcast_to(np.arange(normals.shape[0])[:, None] * nb, x.shape)
-    flat = (rows + i0)[ok]
-    f = f[ok]
-    size = normals.shape[0] * nb
-    acc = np.bincount(flat, weights=1.0 - f, minlength=size)
-    acc[1:] += np.bincount(flat, weights=f, minlength=size)[:-1]
-    return acc.reshape(normals.shape[0], nb)
+    x -= i0  # x is now f, the weight of the upper bin
+    idx = i0.astype(np.intp)
+    np.clip(idx, 0, nb - 2, out=idx)
+    idx += (np.arange(g, dtype=np.intp) * nb)[:, None]
+    idx = idx.ravel()
+    f = x.ravel()
+    size = g * nb
+    upper = np.bincount(idx, weights=f, minlength=size)
+    acc = np.bincount(idx, minlength=size) - upper
+    acc[1:] += upper[:-1]
+    acc = acc.reshape(g, nb)
+    acc[:, :2] = 0.0
+    acc[:, -2:] = 0.0
+    return acc
 
 
 def hough_fit(
     data,
     sigma: float = DEFAULT_SIGMA,
     threshold: float | None = None,
-    coarse_step: float = math.radians(5.0),
+    coarse_step: float = math.radians(6.0),
     final_step: float = math.radians(0.01),
     refine: int = 4,
-    window: float = 1.5,
-    coarse_points: int = 512,
-    level_points: int = 2048,
+    window: float = 1.0,
+    coarse_points: int = 256,
+    level_points: int = 1024,
     axis=None,
     refit: bool = True,
     seed=0,
@@ -103,10 +112,12 @@ def hough_fit(
     radius = float(np.percentile(np.sqrt(np.einsum("ij,ij->i", q, q)), 95))
     n_all = p.shape[0]
 
+    q32 = np.ascontiguousarray(q.T, dtype=np.float32)
+
     def subset(k):
         if k >= n_all:
-            return np.ascontiguousarray(q.T)
-        return np.ascontiguousarray(q[g.choice(n_all, size=k, replace=False)].T)
+            return q32
+        return np.ascontiguousarray(q32[:, g.choice(n_all, size=k, replace=False)])
 
     # Level 0: the hemisphere.
     step = coarse_step
@@ -114,7 +125,7 @@ def hough_fit(
     grid = (np.arange(cells) - (cells - 1) / 2.0) * step
     width = max(thr, radius * step)
     qmax = float(np.sqrt(np.einsum("ij,ij->i", q, q)).max())
-    half = int(math.ceil(qmax / width)) + 1
+    half = int(math.ceil(qmax / width)) + 3
     normals = _normals(r0, grid, grid)
     acc = _vote(normals, subset(coarse_points), width, 0.0, half)
     gi, di = np.unravel_index(int(np.argmax(acc)), acc.shape)
@@ -129,9 +140,9 @@ def hough_fit(
         normals = _normals(r0, alpha, beta)
         width_new = max(thr, radius * new)
         # d window: the old bin and the spread a tilt of the window can add.
-        half = int(math.ceil((width + radius * math.sin(window * step * 1.5)) / width_new)) + 1
+        half = int(math.ceil((width + radius * math.sin(window * step * 1.5)) / width_new)) + 3
         step, width = new, width_new
-        npts = level_points if step > final_step * refine else n_all
+        npts = n_all if step <= final_step * (1.0 + 1e-9) else level_points
         acc = _vote(normals, subset(npts), width, d0, half)
         gi, di = np.unravel_index(int(np.argmax(acc)), acc.shape)
         a0, b0 = alpha[gi // offs.size], beta[gi % offs.size]

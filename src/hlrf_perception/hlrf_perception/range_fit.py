@@ -32,19 +32,24 @@ from .fit_common import check_sweep, finish, split_input, tangent_basis
 from .plane_fit import pca_fit
 
 
-def _residuals_jacobian(n, c, pt, ut):
+def _residuals_jacobian(n, c, xt):
     """Range residuals e (k,) and their Jacobian J (3, k) with respect to (a, b, c), for
-    n = normalise(n + a e1 + b e2), at a = b = 0. ``pt``/``ut``: points/directions as (3, k)."""
+    n = normalise(n + a e1 + b e2), at a = b = 0. ``xt``: the points and the directions side by
+    side as one (3, 2k) array (one matrix product for both)."""
     e1, e2 = tangent_basis(n)
-    basis = np.array([n, e1, e2])
-    bp = basis @ pt
-    bu = basis @ ut
-    s = bu[0]
-    inv = 1.0 / s
-    e = (bp[0] - c) * inv
-    jac = np.empty((3, pt.shape[1]))
-    np.multiply(bp[1] - e * bu[1], inv, out=jac[0])
-    np.multiply(bp[2] - e * bu[2], inv, out=jac[1])
+    k = xt.shape[1] // 2
+    b = np.array([n, e1, e2]) @ xt
+    bp, bu = b[:, :k], b[:, k:]
+    inv = 1.0 / bu[0]
+    e = bp[0] - c
+    e *= inv
+    jac = np.empty((3, k))
+    np.multiply(bu[1], e, out=jac[0])
+    np.subtract(bp[1], jac[0], out=jac[0])
+    jac[0] *= inv
+    np.multiply(bu[2], e, out=jac[1])
+    np.subtract(bp[2], jac[1], out=jac[1])
+    jac[1] *= inv
     np.negative(inv, out=jac[2])
     return e, jac, e1, e2
 
@@ -57,10 +62,11 @@ def _step(n, c, e1, e2, delta):
     return m / norm, (c + delta[2]) / norm
 
 
-def _away(n, c, ut):
-    """Orients (n, c) so that n points along the beams (n . u > 0), where e = ... / (n . u) is
-    positive-denominator."""
-    if float(n @ ut.sum(axis=1)) < 0.0:
+def _away(n, c, xt):
+    """Orients (n, c) so that n points along the beams (n . u > 0): the denominators of e are then
+    positive."""
+    k = xt.shape[1] // 2
+    if float(n @ xt[:, k:].sum(axis=1)) < 0.0:
         return -n, -c
     return n, c
 
@@ -68,42 +74,89 @@ def _away(n, c, ut):
 def _start(p, start):
     if start is None:
         est = pca_fit(p)
-        return est.normal.copy(), float(est.offset)
+        return est.normal.copy(), float(est.offset), est.eigenvalues
     n = np.asarray(start[0], dtype=float)
     nn = np.linalg.norm(n)
-    return n / nn, float(start[1]) / nn
+    return n / nn, float(start[1]) / nn, None
 
 
-def range_ml_core(p, u, start=None, max_iterations: int = 20, tol: float = 1e-13):
+def _stack(p, u):
+    xt = np.empty((3, 2 * p.shape[0]))
+    xt[:, : p.shape[0]] = p.T
+    xt[:, p.shape[0] :] = u.T
+    return xt
+
+
+def _normal_equations(e, jac):
+    """J J^T (3x3) and J e (3,) in one matrix product."""
+    m = jac @ np.vstack([jac, e[None, :]]).T
+    return m[:, :3], m[:, 3]
+
+
+def _solve3(a, b):
+    """x = a^-1 b for a symmetric positive definite 3x3 a (Cramer's rule in plain floats: the
+    LAPACK call costs more than the rest of a Gauss-Newton step)."""
+    (a00, a01, a02), (_, a11, a12), (_, _, a22) = a.tolist()
+    b0, b1, b2 = b.tolist()
+    c00 = a11 * a22 - a12 * a12
+    c01 = a02 * a12 - a01 * a22
+    c02 = a01 * a12 - a02 * a11
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    if not det > 0.0:
+        raise np.linalg.LinAlgError("singular normal equations")
+    c11 = a00 * a22 - a02 * a02
+    c12 = a01 * a02 - a00 * a12
+    c22 = a00 * a11 - a01 * a01
+    inv = 1.0 / det
+    return (
+        (c00 * b0 + c01 * b1 + c02 * b2) * inv,
+        (c01 * b0 + c11 * b1 + c12 * b2) * inv,
+        (c02 * b0 + c12 * b1 + c22 * b2) * inv,
+    )
+
+
+def _converged(delta, c, tol):
+    return abs(delta[0]) + abs(delta[1]) < tol and abs(delta[2]) < tol * max(1.0, abs(c))
+
+
+def range_ml_core(p, u, start=None, max_iterations: int = 20, tol: float = 1e-7):
     """Gauss-Newton for the range-space least-squares plane. Returns (n, c, e, jac, e1, e2,
-    iterations) with n along the beams; ``start`` (normal, offset) defaults to PCA on p."""
-    pt = np.ascontiguousarray(p.T)
-    ut = np.ascontiguousarray(u.T)
-    n, c = _away(*_start(p, start), ut)
-    it = 0
-    for it in range(1, max_iterations + 1):
-        e, jac, e1, e2 = _residuals_jacobian(n, c, pt, ut)
-        jtj = jac @ jac.T
-        delta = -np.linalg.solve(jtj, jac @ e)
+    eigenvalues of the PCA start or None, J J^T) with n along the beams; ``start`` (normal, offset)
+    defaults to PCA on p. Stops once the step is below ``tol`` (rad, and m relative to c); the
+    iteration contracts by ~1e-4 per step on a plate sweep (5e-4 -> 5e-8 -> 7e-12 rad), so the
+    plane returned is ~1e-4 tol from the fixed point. e and J are those of the last
+    linearisation (one step before the returned plane)."""
+    xt = _stack(p, u)
+    n, c, evals = _start(p, start)
+    n, c = _away(n, c, xt)
+    for _ in range(max_iterations):
+        e, jac, e1, e2 = _residuals_jacobian(n, c, xt)
+        jtj, jte = _normal_equations(e, jac)
+        delta = _solve3(jtj, -jte)
         n, c = _step(n, c, e1, e2, delta)
-        if abs(delta[0]) + abs(delta[1]) < tol and abs(delta[2]) < tol * max(1.0, abs(c)):
+        if _converged(delta, c, tol):
             break
-    e, jac, e1, e2 = _residuals_jacobian(n, c, pt, ut)
-    return n, c, e, jac, e1, e2, it
+    return n, c, e, jac, e1, e2, evals, jtj
 
 
-def _covariance(e, jac, e1, e2, dof_sub=3):
+def _covariance(e, jac, e1, e2, dof_sub=3, jtj=None):
+    """sigma_hat^2 (J J^T)^-1, its (a, b) block mapped to the 3x3 covariance of the normal."""
     k = e.shape[0]
+    if jtj is None:
+        jtj, _ = _normal_equations(e, jac)
     s2 = float(e @ e) / max(k - dof_sub, 1)
     try:
-        cov = s2 * np.linalg.inv(jac @ jac.T)
+        # (a, b) block of the inverse, from the columns of the inverse for unit vectors.
+        x0 = _solve3(jtj, np.array([1.0, 0.0, 0.0]))
+        x1 = _solve3(jtj, np.array([0.0, 1.0, 0.0]))
     except np.linalg.LinAlgError:
-        cov = np.full((3, 3), np.inf)
+        return np.full((3, 3), np.inf)
+    cab = np.array([[x0[0], x0[1]], [x1[0], x1[1]]]) * s2
     basis = np.stack([e1, e2], axis=1)
-    return basis @ cov[:2, :2] @ basis.T
+    return basis @ cab @ basis.T
 
 
-def range_ml_fit(data, start=None, max_iterations: int = 20, tol: float = 1e-13, viewpoint=None):
+def range_ml_fit(data, start=None, max_iterations: int = 20, tol: float = 1e-7, viewpoint=None):
     """The maximum-likelihood plane under Gaussian noise along each beam (see the module doc).
 
     ``data`` must be a Sweep (bare points raise BeamsRequiredError). ``start`` (normal, offset)
@@ -113,8 +166,41 @@ def range_ml_fit(data, start=None, max_iterations: int = 20, tol: float = 1e-13,
     t0 = time.perf_counter()
     _, sweep, viewpoint = split_input(data, viewpoint)
     p, _, u = check_sweep(sweep, "range_ml")
-    n, c, e, jac, e1, e2, _ = range_ml_core(p, u, start, max_iterations, tol)
-    return finish(n, c, p, None, "range_ml", t0, viewpoint, normal_covariance=_covariance(e, jac, e1, e2))
+    n, c, e, jac, e1, e2, evals, jtj = range_ml_core(p, u, start, max_iterations, tol)
+    cov = _covariance(e, jac, e1, e2, jtj=jtj)
+    return finish(n, c, p, None, "range_ml", t0, viewpoint, eigenvalues=evals, normal_covariance=cov)
+
+
+def _chebyshev_step(linprog, e, jac, bounds, active_size: int, max_rounds: int = 50):
+    """The step delta (3,) minimising max_i |e_i + J_i . delta| within ``bounds``, or None if the
+    LP fails. Residuals are scaled to millimetres for the LP tolerances (HiGHS: 1e-7 absolute)."""
+    jt = jac.T * 1e3
+    es = e * 1e3
+    k = es.shape[0]
+    cost = np.array([0.0, 0.0, 0.0, 1.0])
+    if k <= active_size:
+        act = np.arange(k)
+    else:
+        act = np.argpartition(-np.abs(es), active_size)[:active_size]
+    for _ in range(max_rounds):
+        m = act.shape[0]
+        a_ub = np.empty((2 * m, 4))
+        a_ub[:m, :3] = jt[act]
+        np.negative(a_ub[:m, :3], out=a_ub[m:, :3])
+        a_ub[:, 3] = -1.0
+        b_ub = np.concatenate([-es[act], es[act]])
+        res = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method="highs")
+        if res.status != 0:
+            return None
+        delta, t = res.x[:3], res.x[3]
+        r = np.abs(es + jt @ delta)
+        viol = np.flatnonzero(r > t + 1e-7 * max(1.0, t))
+        if viol.shape[0] == 0:
+            return delta
+        if viol.shape[0] > active_size:
+            viol = viol[np.argpartition(-r[viol], active_size)[:active_size]]
+        act = np.union1d(act, viol)
+    return delta
 
 
 def minimax_fit(
@@ -123,7 +209,8 @@ def minimax_fit(
     iterations: int = 3,
     trust_angle: float = 0.02,
     trust_offset: float = 0.02,
-    tol: float = 1e-12,
+    tol: float = 1e-9,
+    active_size: int = 48,
     viewpoint=None,
 ):
     """The Chebyshev (L-infinity) plane in range space: min over (n, c) of max_i |e_i|.
@@ -131,7 +218,9 @@ def minimax_fit(
     From the range_ml plane (or ``start``), each iteration linearises e(a, b, c) = e + J^T delta
     and solves the LP  min t  s.t.  -t <= e_i + J_i . delta <= t  with |a|, |b| <= trust_angle
     (rad) and |dc| <= trust_offset (m), with scipy.optimize.linprog(method="highs"); at most
-    ``iterations`` times, fewer once the step is below ``tol``.
+    ``iterations`` times, fewer once the step is below ``tol``. Each LP is solved on an active
+    set: the ``active_size`` largest |e_i|, grown by the worst violators until no point violates
+    the bound (the same optimum as the LP on all points, at a fraction of its size).
 
     Choose it only when the range noise is bounded and there are no outliers (e.g. a uniform or
     quantisation error); ``normal_covariance`` is the range_ml one at the minimax plane (a
@@ -142,29 +231,21 @@ def minimax_fit(
     t0 = time.perf_counter()
     _, sweep, viewpoint = split_input(data, viewpoint)
     p, _, u = check_sweep(sweep, "minimax")
+    xt = _stack(p, u)
     if start is None:
-        n, c, e, jac, e1, e2, _ = range_ml_core(p, u)
+        n, c, _, _, _, _, evals, _ = range_ml_core(p, u)
     else:
-        n, c = _start(p, start)
-    pt = np.ascontiguousarray(p.T)
-    ut = np.ascontiguousarray(u.T)
-    n, c = _away(n, c, ut)
-    k = p.shape[0]
-    cost = np.array([0.0, 0.0, 0.0, 1.0])
+        n, c, evals = _start(p, start)
+    n, c = _away(n, c, xt)
     bounds = [(-trust_angle, trust_angle), (-trust_angle, trust_angle), (-trust_offset, trust_offset), (0.0, None)]
-    ones = -np.ones((k, 1))
     for _ in range(max(1, iterations)):
-        e, jac, e1, e2 = _residuals_jacobian(n, c, pt, ut)
-        # Scale residuals to millimetres for the LP tolerances (1e-7 absolute in HiGHS).
-        jt = jac.T * 1e3
-        a_ub = np.block([[jt, ones], [-jt, ones]])
-        b_ub = np.concatenate([-e, e]) * 1e3
-        res = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method="highs")
-        if res.status != 0:
+        e, jac, e1, e2 = _residuals_jacobian(n, c, xt)
+        delta = _chebyshev_step(linprog, e, jac, bounds, active_size)
+        if delta is None:
             break
-        delta = res.x[:3]
         n, c = _step(n, c, e1, e2, delta)
-        if abs(delta[0]) + abs(delta[1]) < tol and abs(delta[2]) < tol * max(1.0, abs(c)):
+        if _converged(delta, c, tol):
             break
-    e, jac, e1, e2 = _residuals_jacobian(n, c, pt, ut)
-    return finish(n, c, p, None, "minimax", t0, viewpoint, normal_covariance=_covariance(e, jac, e1, e2))
+    e, jac, e1, e2 = _residuals_jacobian(n, c, xt)
+    cov = _covariance(e, jac, e1, e2)
+    return finish(n, c, p, None, "minimax", t0, viewpoint, eigenvalues=evals, normal_covariance=cov)
