@@ -123,12 +123,16 @@ class SimNode(Node):
         self._goal_lock = threading.Lock()
         self._devices = []
 
+        if self.mode not in ("topics", "serial"):
+            raise ValueError(f"mode must be 'topics' or 'serial', got {self.mode!r}")
+        if self.mode == "serial" and not self.realtime:
+            self.get_logger().warn("realtime:=false is not possible in serial mode (the devices run on the wall clock)")
+            self.realtime = True
+        self._start_common()
         if self.mode == "topics":
             self._start_topics()
-        elif self.mode == "serial":
-            self._start_serial()
         else:
-            raise ValueError(f"mode must be 'topics' or 'serial', got {self.mode!r}")
+            self._start_serial()
 
     # -- time ---------------------------------------------------------------------------------
     def now(self) -> float:
@@ -141,13 +145,19 @@ class SimNode(Node):
     def stamp(self, t: float):
         return (self._stamp0 + rclpy.duration.Duration(nanoseconds=int(round((t - self._t0_wall) * 1e9)))).to_msg()
 
+    # -- both modes: the manipulator and the ground truth --------------------------------------
+    def _start_common(self):
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
+        self.plane_pub = self.create_publisher(Plane, "sim/plane", latched)
+        self.create_timer(1.0 / float(self.plane_rate), self._publish_plane, callback_group=MutuallyExclusiveCallbackGroup())
+        self.create_service(AlignTool, "align_tool", self._on_align, callback_group=MutuallyExclusiveCallbackGroup())
+        self._publish_plane()
+
     # -- topics mode --------------------------------------------------------------------------
     def _start_topics(self):
         spec = self.sim.spec
         self.scan_pub = self.create_publisher(LaserScan, "scan", 20)
         self.joint_pub = self.create_publisher(JointState, "joint_states", 20)
-        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
-        self.plane_pub = self.create_publisher(Plane, "sim/plane", latched)
         self._scan_msg = LaserScan()
         m = self._scan_msg
         m.header.frame_id = self.frame_id
@@ -164,14 +174,11 @@ class SimNode(Node):
         if self.realtime:
             self.create_timer(1.0 / float(self.joint_state_rate), self._publish_joint_state,
                               callback_group=MutuallyExclusiveCallbackGroup())
-        self.create_timer(1.0 / float(self.plane_rate), self._publish_plane, callback_group=MutuallyExclusiveCallbackGroup())
         self._action = ActionServer(
             self, MoveWrist, "move_wrist", execute_callback=self._execute_move,
             goal_callback=self._on_goal, cancel_callback=lambda _h: CancelResponse.ACCEPT,
             callback_group=ReentrantCallbackGroup(),
         )
-        self.create_service(AlignTool, "align_tool", self._on_align, callback_group=MutuallyExclusiveCallbackGroup())
-        self._publish_plane()
         self.get_logger().info(
             f"sim_node (topics): plate θp={math.degrees(self.config.plate_tilt):.3f}° at {self.config.plate_distance:.3f} m, "
             f"noise={self.config.noise}, seed={self.config.seed}, scan_period={self.sim.scan_period:.4f} s, "
