@@ -15,10 +15,10 @@ from harness import INSTALL
 EXPECTED = {
     "hlrf_interfaces": [],
     "hlrf_driver": [],
-    "hlrf_perception": [],
+    "hlrf_perception": ["plane_detector"],
     "hlrf_alignment": [],
     "hlrf_sim": ["sim_node"],
-    "hlrf_bringup": ["demo"],
+    "hlrf_bringup": ["bringup", "demo"],
 }
 
 
