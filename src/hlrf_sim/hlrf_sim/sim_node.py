@@ -290,9 +290,11 @@ class SimNode(Node):
             n = [request.normal.x, request.normal.y, request.normal.z]
             res = self.sim.align(n)
             response.success, response.message, response.rotation = res.success, res.message, float(res.rotation)
-            (self.get_logger().info if res.success else self.get_logger().warn)(f"align_tool: {res.message}")
             if res.success:
+                self.get_logger().info(f"align_tool: {res.message}")
                 self._publish_plane()
+            else:
+                self.get_logger().warn(f"align_tool: {res.message}")
         except Exception as e:
             response.success, response.message, response.rotation = False, f"error: {e!r}", 0.0
         return response
