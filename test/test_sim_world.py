@@ -230,3 +230,14 @@ def test_bad_noise_parameters_are_refused_with_a_reason():
         Outliers(dropout_rate=1.5)
     with pytest.raises(NoiseModelError, match="SCIP error codes"):
         Outliers(dropout_codes=(25,))
+
+
+def test_the_sim_core_does_not_import_rclpy():
+    import subprocess
+    import sys
+
+    code = ("import sys, hlrf_sim.world, hlrf_sim.noise, hlrf_sim.wrist, hlrf_sim.manipulator, hlrf_sim.sim; "
+            "print('rclpy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "False"

@@ -5,6 +5,7 @@ pseudo-terminals (mode:=serial). Thin: parameters -> SimConfig, messages <-> the
 
 from __future__ import annotations
 
+import array
 import json
 import math
 import os
@@ -15,13 +16,13 @@ from dataclasses import fields
 
 import numpy as np
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.duration import Duration
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.time import Time
 
 from hlrf_interfaces.action import MoveWrist
 from hlrf_interfaces.msg import Plane
@@ -143,7 +144,7 @@ class SimNode(Node):
             return self._t0_wall + self._virtual
 
     def stamp(self, t: float):
-        return (self._stamp0 + rclpy.duration.Duration(nanoseconds=int(round((t - self._t0_wall) * 1e9)))).to_msg()
+        return (self._stamp0 + Duration(nanoseconds=int(round((t - self._t0_wall) * 1e9)))).to_msg()
 
     # -- both modes: the manipulator and the ground truth --------------------------------------
     def _start_common(self):
@@ -194,7 +195,7 @@ class SimNode(Node):
             reading = self.sim.scan(t_first)
             m = self._scan_msg
             m.header.stamp = self.stamp(t_first)
-            m.ranges = reading.ranges.astype(np.float32).tolist()
+            m.ranges = array.array("f", reading.ranges.astype(np.float32).tobytes())
             self.scan_pub.publish(m)
             if not self.realtime:
                 self._publish_joint_state()
