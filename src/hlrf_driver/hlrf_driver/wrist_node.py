@@ -12,6 +12,7 @@ move never delays JointState. The servo object holds one lock around the port.
 from __future__ import annotations
 
 import math
+import signal
 import sys
 import threading
 import time
@@ -25,6 +26,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
 from hlrf_interfaces.action import MoveWrist
@@ -35,6 +37,8 @@ from hlrf_driver.dynamixel_servo import (
 
 RECONNECT_MIN = 0.25  # s, first retry after a failure; doubles up to RECONNECT_MAX
 RECONNECT_MAX = 5.0
+FLOAT_PARAMS = ("lower_limit", "upper_limit", "speed", "acceleration", "position_tolerance", "move_timeout",
+                "stall_timeout", "comm_timeout", "publish_rate")
 
 
 class WristNode(Node):
@@ -80,6 +84,8 @@ class WristNode(Node):
 
     def _declare_parameters(self):
         ro = dict(read_only=True)
+        # Doubles also take integers (speed:=1): typed loosely here, checked by validate().
+        num = dict(dynamic_typing=True)
         d = self.declare_parameter
         d("port", "/dev/ttyUSB0", ParameterDescriptor(description="serial port: a device path, a pty or any pyserial "
                                                                   "URL (socket://host:port)", **ro))
@@ -91,16 +97,16 @@ class WristNode(Node):
         d("zero_offset", 0, ParameterDescriptor(description="servo position (ticks) at joint angle 0", **ro))
         d("direction", 1, ParameterDescriptor(description="+1: joint angle grows with ticks; -1: opposite",
                                               integer_range=[IntegerRange(from_value=-1, to_value=1, step=2)], **ro))
-        d("lower_limit", 0.0, ParameterDescriptor(description="soft limit, rad", **ro))
-        d("upper_limit", math.radians(300.0), ParameterDescriptor(description="soft limit, rad", **ro))
-        d("speed", 1.0, ParameterDescriptor(description="profile velocity, rad/s (> 0)"))
-        d("acceleration", 4.0, ParameterDescriptor(description="profile acceleration, rad/s^2 (0: servo maximum)"))
-        d("position_tolerance", 0.005, ParameterDescriptor(description="success when within this, rad (> 0)"))
-        d("move_timeout", 20.0, ParameterDescriptor(description="abort a move after this long, s (> 0)"))
-        d("stall_timeout", 1.0, ParameterDescriptor(description="abort when no progress for this long, s (> 0)"))
+        d("lower_limit", 0.0, ParameterDescriptor(description="soft limit, rad", **ro, **num))
+        d("upper_limit", math.radians(300.0), ParameterDescriptor(description="soft limit, rad", **ro, **num))
+        d("speed", 1.0, ParameterDescriptor(description="profile velocity, rad/s (> 0)", **num))
+        d("acceleration", 4.0, ParameterDescriptor(description="profile acceleration, rad/s^2 (0: servo maximum)", **num))
+        d("position_tolerance", 0.005, ParameterDescriptor(description="success when within this, rad (> 0)", **num))
+        d("move_timeout", 20.0, ParameterDescriptor(description="abort a move after this long, s (> 0)", **num))
+        d("stall_timeout", 1.0, ParameterDescriptor(description="abort when no progress for this long, s (> 0)", **num))
         d("comm_timeout", 0.5, ParameterDescriptor(description="communication lost after no valid status for "
-                                                               "this long, s (> 0)"))
-        d("publish_rate", 50.0, ParameterDescriptor(description="JointState rate, Hz (> 0)", **ro))
+                                                               "this long, s (> 0)", **num))
+        d("publish_rate", 50.0, ParameterDescriptor(description="JointState rate, Hz (> 0)", **ro, **num))
         d("joint_name", "wrist_joint", ParameterDescriptor(description="JointState joint name", **ro))
 
     def _read_parameters(self) -> dict:
@@ -113,7 +119,7 @@ class WristNode(Node):
             problems.append(f"lower_limit ({p['lower_limit']}) must be below upper_limit ({p['upper_limit']})")
         if problems:
             raise ValueError("invalid parameters: " + "; ".join(problems))
-        return p
+        return {n: float(v) if n in FLOAT_PARAMS else v for n, v in p.items()}
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         for prm in params:
@@ -122,7 +128,7 @@ class WristNode(Node):
                 return SetParametersResult(successful=False, reason=msg)
         for prm in params:
             if prm.name in self._params:
-                self._params[prm.name] = prm.value
+                self._params[prm.name] = float(prm.value) if prm.name in FLOAT_PARAMS else prm.value
         return SetParametersResult(successful=True)
 
     # -- the bus ------------------------------------------------------------------------------
@@ -247,8 +253,10 @@ class WristNode(Node):
     def _result(self, goal_handle, outcome: str, success: bool, message: str) -> MoveWrist.Result:
         st = self._state
         res = MoveWrist.Result(position=st.position if st else math.nan, success=success, message=message)
-        log = self.get_logger().info if success else self.get_logger().warning
-        log(f"move_wrist {outcome}: {message}")
+        if success:  # (rclpy: one call site, one severity)
+            self.get_logger().info(f"move_wrist {outcome}: {message}")
+        else:
+            self.get_logger().warning(f"move_wrist {outcome}: {message}")
         try:
             {"succeed": goal_handle.succeed, "abort": goal_handle.abort, "canceled": goal_handle.canceled}[outcome]()
         except Exception as e:  # shutting down: the handle may be gone
@@ -401,11 +409,16 @@ def validate(name: str, value) -> Optional[str]:
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
+    # rclpy's own SIGINT handler would shut the context down before we could abort the running
+    # goal and log; instead SIGINT/SIGTERM raise KeyboardInterrupt here, and we shut down in order:
+    # stop the move, torque off, close the port, then the ROS context. Exit code 0.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGTERM, _interrupt)
+    signal.signal(signal.SIGINT, _interrupt)
     try:
         node = WristNode()
     except (ValueError, rclpy.exceptions.ParameterException) as e:
-        print(f"[wrist_node] {e}", file=sys.stderr, flush=True)
+        print(f"[wrist_node] refusing to start: {e}", file=sys.stderr, flush=True)
         rclpy.try_shutdown()
         return 2
     executor = MultiThreadedExecutor(num_threads=4)
@@ -415,11 +428,17 @@ def main(args=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not skip torque off
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         node.shutdown()
         executor.shutdown(timeout_sec=2.0)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
 if __name__ == "__main__":

@@ -765,12 +765,13 @@ def main(argv=None) -> int:
         _write_atomic(args.status_file, json.dumps(emu.snapshot()))
     _write_atomic(args.device_file, dev.path + "\n")
     log(f"serving id {args.id} model {args.model_number} on {dev.path}")
-    last, last_torque, last_muted = None, None, None
+    last, last_torque, last_muted, muted_once = None, None, None, False
     try:
         while not stop.wait(0.05):
             snap = emu.snapshot()
-            if args.mute_after_goals is not None and snap["goals"] >= args.mute_after_goals and not emu.muted:
-                emu.set_muted(True)
+            if args.mute_after_goals is not None and snap["goals"] >= args.mute_after_goals and not muted_once:
+                emu.set_muted(True)  # once: SIGUSR2 still brings it back
+                muted_once = True
                 snap = emu.snapshot()
             if snap["torque_enabled"] != last_torque:
                 log(f"torque {'on' if snap['torque_enabled'] else 'off'} at {snap['position']:.4f} rad")

@@ -1,0 +1,249 @@
+"""wrist_node against the emulated Dynamixel servo, in separate processes: the emulator runner on a
+pty, the installed wrist_node, and this test as the MoveWrist client and JointState subscriber."""
+
+import json
+import math
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+pytestmark = pytest.mark.graph
+
+TICK = 2 * math.pi / 4096
+
+
+class Wrist:
+    """The emulator runner, wrist_node, and a client on the test's ROS node."""
+
+    def __init__(self, procs, ros, tmp_path, emu_args=(), **params):
+        from rclpy.action import ActionClient
+        from sensor_msgs.msg import JointState
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from hlrf_interfaces.action import MoveWrist
+
+        self.procs, self.ros = procs, ros
+        self.dev_file, self.status_file = tmp_path / "dxl.dev", tmp_path / "dxl.json"
+        self.emu = procs.python("-m", "hlrf_sim.dynamixel_emulator", "--device-file", self.dev_file,
+                                "--status-file", self.status_file, "--max-velocity", "3.0",
+                                "--max-acceleration", "20.0", *emu_args, name="dxl_emulator")
+        path = self._wait_file(self.dev_file)
+        p = {"port": path, "speed": 2.0, "acceleration": 0.0, "publish_rate": 50.0, "stall_timeout": 0.5}
+        p.update(params)
+        self.node = procs.node("hlrf_driver", "wrist_node", params=p)
+        self.joint_states, self.diagnostics = [], []
+        self._lock = threading.Lock()
+        ros.node.create_subscription(JointState, "joint_states", self._on_joint_state, 10)
+        ros.node.create_subscription(DiagnosticArray, "diagnostics", self.diagnostics.append, 10)
+        self.MoveWrist = MoveWrist
+        self.client = ActionClient(ros.node, MoveWrist, "move_wrist")
+        ros.wait_for_nodes({"wrist_node"}, procs=procs)
+        assert self.client.wait_for_server(timeout_sec=20.0), procs.logs()
+        ros.wait_for(lambda: self.joint_states, 20.0, "a JointState from wrist_node")
+
+    def _on_joint_state(self, msg):
+        with self._lock:
+            self.joint_states.append(msg)
+
+    def _wait_file(self, path, timeout=20.0):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if path.exists() and path.read_text().strip():
+                return path.read_text().strip()
+            assert self.emu.alive(), self.procs.logs()
+            time.sleep(0.05)
+        raise AssertionError(f"{path} not written\n{self.procs.logs()}")
+
+    def status(self) -> dict:
+        return json.loads(self.status_file.read_text())
+
+    def joint(self):
+        with self._lock:
+            return self.joint_states[-1]
+
+    def send(self, position, feedback=None):
+        goal = self.MoveWrist.Goal(position=float(position))
+        fut = self.client.send_goal_async(goal, feedback_callback=(lambda f: feedback.append(f.feedback.position))
+                                          if feedback is not None else None)
+        self.ros.wait_for(fut.done, 20.0, "the goal response")
+        return fut.result()
+
+    def result(self, handle, timeout=30.0):
+        fut = handle.get_result_async()
+        self.ros.wait_for(fut.done, timeout, "the MoveWrist result")
+        return fut.result().status, fut.result().result
+
+    def move(self, position, feedback=None, timeout=30.0):
+        handle = self.send(position, feedback)
+        assert handle.accepted
+        return self.result(handle, timeout)
+
+
+def _status_names():
+    from action_msgs.msg import GoalStatus
+    return GoalStatus
+
+
+def test_moves_to_commanded_angles_and_reports_them_in_joint_state(procs, ros, tmp_path):
+    GoalStatus = _status_names()
+    w = Wrist(procs, ros, tmp_path, position_tolerance=0.005)
+    assert w.joint().name == ["wrist_joint"]
+    assert abs(w.joint().position[0]) < 0.005
+    for target in (1.0, 2.5, math.radians(300.0), 0.3):
+        feedback = []
+        status, res = w.move(target, feedback)
+        assert status == GoalStatus.STATUS_SUCCEEDED, res.message
+        assert res.success and abs(res.position - target) <= 0.005, res
+        assert feedback, "no feedback while moving"
+        assert any(abs(f - target) > 0.05 for f in feedback), "feedback should show the way there"
+        # JointState agrees (a fresh message, stamped after the result).
+        n = len(w.joint_states)
+        ros.wait_for(lambda: len(w.joint_states) > n + 2, 10.0, "more JointStates")
+        js = w.joint()
+        assert abs(js.position[0] - target) <= 0.005 and abs(js.velocity[0]) < 0.05, js
+        assert abs(w.status()["present_position"] - round(target / TICK)) <= 3
+    assert w.node.alive()
+
+
+def test_velocity_is_reported_while_moving(procs, ros, tmp_path):
+    GoalStatus = _status_names()
+    w = Wrist(procs, ros, tmp_path, speed=1.0)
+    n = len(w.joint_states)
+    status, res = w.move(1.5)
+    assert status == GoalStatus.STATUS_SUCCEEDED, res.message
+    with w._lock:
+        during = [m.velocity[0] for m in w.joint_states[n:]]
+    assert max(during) > 0.5, "JointState velocity should approach the commanded 1 rad/s"
+    assert max(during) < 1.2
+
+
+def test_goals_outside_the_soft_limits_are_refused_with_a_reason(procs, ros, tmp_path):
+    GoalStatus = _status_names()
+    w = Wrist(procs, ros, tmp_path, lower_limit=0.2, upper_limit=2.0)
+    ros.wait_for(lambda: w.joint_states, 10.0, "JointState")
+    for bad in (2.5, 0.1, -1.0, float("nan")):
+        status, res = w.move(bad)
+        assert status == GoalStatus.STATUS_ABORTED and not res.success
+        assert "soft limits" in res.message or "finite" in res.message, res.message
+    assert "[0.2000, 2.0000] rad" in w.move(2.5)[1].message
+    assert w.status()["goals"] == 1  # only the hold written on connect: no refused goal reached the servo
+    status, res = w.move(1.0)
+    assert status == GoalStatus.STATUS_SUCCEEDED, res.message
+
+
+def test_cancel_stops_the_servo_where_it_is(procs, ros, tmp_path):
+    GoalStatus = _status_names()
+    w = Wrist(procs, ros, tmp_path, speed=0.5)
+    feedback = []
+    handle = w.send(4.0, feedback)
+    assert handle.accepted
+    ros.wait_for(lambda: feedback and feedback[-1] > 0.3, 20.0, "the wrist under way")
+    cancel = handle.cancel_goal_async()
+    ros.wait_for(cancel.done, 10.0, "the cancel response")
+    status, res = w.result(handle)
+    assert status == GoalStatus.STATUS_CANCELED and not res.success, res.message
+    ros.wait_for(lambda: w.status()["moving"] == 0, 10.0, "the servo to stop")
+    stopped = w.status()["present_position"] * TICK
+    assert 0.3 < stopped < 2.0, stopped  # far short of the 4.0 rad goal
+    assert abs(w.status()["goal_position"] * TICK - stopped) < 0.1  # the goal was pulled back to it
+    time.sleep(0.5)
+    assert abs(w.status()["present_position"] * TICK - stopped) < 2 * TICK
+
+
+def test_stall_aborts_with_a_stall_message(procs, ros, tmp_path):
+    GoalStatus = _status_names()
+    w = Wrist(procs, ros, tmp_path, emu_args=("--stall-at", "0.5"), stall_timeout=0.5)
+    status, res = w.move(1.0)
+    assert status == GoalStatus.STATUS_ABORTED and not res.success
+    assert "stalled" in res.message, res.message
+    assert abs(res.position - 0.5) < 0.01, res.position
+    assert w.node.alive()
+
+
+def test_move_timeout_aborts_with_a_timeout_message(procs, ros, tmp_path):
+    GoalStatus = _status_names()
+    w = Wrist(procs, ros, tmp_path, speed=0.3, move_timeout=0.5, stall_timeout=5.0)
+    status, res = w.move(3.0)
+    assert status == GoalStatus.STATUS_ABORTED and not res.success
+    assert "timeout" in res.message, res.message
+    assert 0.0 < res.position < 3.0
+
+
+def test_communication_loss_aborts_the_move_and_the_node_recovers(procs, ros, tmp_path):
+    GoalStatus = _status_names()
+    w = Wrist(procs, ros, tmp_path, speed=0.5, comm_timeout=0.3)
+    feedback = []
+    handle = w.send(3.0, feedback)
+    assert handle.accepted
+    ros.wait_for(lambda: feedback and feedback[-1] > 0.2, 20.0, "the wrist under way")
+    os.kill(w.emu.pid, signal.SIGUSR1)  # the servo stops answering
+    status, res = w.result(handle)
+    assert status == GoalStatus.STATUS_ABORTED and not res.success
+    assert "communication lost" in res.message, res.message
+    # The node stays up, says so on /diagnostics, and refuses moves while the servo is silent.
+    ros.wait_for(lambda: any(s.level == b"\x02" and "communication lost" in s.message
+                             for d in w.diagnostics[-3:] for s in d.status), 10.0, "an ERROR diagnostic")
+    status, res = w.move(1.0)
+    assert status == GoalStatus.STATUS_ABORTED and "communication lost" in res.message
+    assert w.node.alive()
+    os.kill(w.emu.pid, signal.SIGUSR2)  # answers again: the node reconnects by itself
+    n = len(w.joint_states)
+    ros.wait_for(lambda: len(w.joint_states) > n + 5, 20.0, "JointState after the servo came back")
+    status, res = w.move(1.0)
+    assert status == GoalStatus.STATUS_SUCCEEDED, res.message
+    ros.wait_for(lambda: any(s.level == b"\x00" and any(kv.key == "reconnects" and kv.value == "1" for kv in s.values)
+                             for d in w.diagnostics[-3:] for s in d.status), 10.0, "an OK diagnostic counting 1 reconnect")
+
+
+def test_torque_is_off_after_the_node_is_stopped(procs, ros, tmp_path):
+    GoalStatus = _status_names()
+    w = Wrist(procs, ros, tmp_path)
+    assert w.status()["torque_enabled"] is True
+    status, res = w.move(1.2)
+    assert status == GoalStatus.STATUS_SUCCEEDED, res.message
+    assert w.node.stop() == 0  # SIGINT: a clean exit
+    ros.wait_for(lambda: w.status()["torque_enabled"] is False, 10.0, "torque off in the emulator")
+    assert abs(w.status()["position"] - 1.2) < 0.01  # and it did not move on the way out
+    assert "torque off" in w.node.log_path.read_text()
+
+
+def test_torque_goes_off_when_stopped_mid_move(procs, ros, tmp_path):
+    w = Wrist(procs, ros, tmp_path, speed=0.5)
+    feedback = []
+    handle = w.send(4.0, feedback)
+    assert handle.accepted
+    ros.wait_for(lambda: feedback and feedback[-1] > 0.2, 20.0, "the wrist under way")
+    assert w.node.stop() == 0
+    ros.wait_for(lambda: w.status()["torque_enabled"] is False, 10.0, "torque off in the emulator")
+    assert w.status()["moving"] == 0
+
+
+@pytest.mark.parametrize("params, words", [
+    ({"baud": 12345}, "baud 12345"),
+    ({"direction": 2}, "direction out of range"),
+    ({"speed": "fast"}, "speed must be"),
+    ({"speed": -1.0}, "speed must be"),
+    ({"lower_limit": 2.0, "upper_limit": 1.0}, "lower_limit"),
+    ({"id": 300}, "id out of range"),
+])
+def test_invalid_parameters_are_rejected_with_a_clear_message(procs, params, words):
+    node = procs.node("hlrf_driver", "wrist_node", params={"port": "/nonexistent", **params})
+    deadline = time.monotonic() + 20
+    while node.alive() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not node.alive(), "wrist_node should refuse to start"
+    assert node.proc.returncode != 0
+    assert words in node.output(), node.output()
+
+
+def test_a_missing_port_is_retried_without_crashing(procs, ros, tmp_path):
+    # (speed given as an integer: doubles take integers too)
+    node = procs.node("hlrf_driver", "wrist_node", params={"port": str(tmp_path / "nothing-here"), "speed": 1})
+    ros.wait_for_nodes({"wrist_node"}, procs=procs)
+    time.sleep(1.0)
+    assert node.alive()
+    assert "cannot open" in node.output()
+    assert node.stop() == 0
