@@ -7,6 +7,7 @@ PACKAGE = "hlrf_driver"
 # Console scripts: installed under lib/hlrf_driver/ so that `ros2 run hlrf_driver EXE` finds them.
 CONSOLE_SCRIPTS = [
     "wrist_node = hlrf_driver.wrist_node:main",
+    "urg_node = hlrf_driver.urg_node:main",
 ]
 
 setup(

@@ -98,9 +98,10 @@ TIMER_WRAP = 1 << TIMER_BITS  # the 24-bit millisecond timer wraps every ~4.66 h
 TAG_MAX = 16
 _TAG_RE = re.compile(r"^[A-Za-z0-9 ._+@]*$")
 INFO_COMMANDS = frozenset({"VV", "PP", "II"})
-SCAN_COMMANDS = frozenset({"MD", "MS"})
+SCAN_COMMANDS = frozenset({"MD", "MS", "ME"})  # ME: distance + intensity (later SCIP 2.x sensors)
 GET_COMMANDS = frozenset({"GD", "GS"})
-ENCODING_CHARS = {"MD": 3, "GD": 3, "MS": 2, "GS": 2}  # D = 3 chars, S = 2 chars
+ENCODING_CHARS = {"MD": 3, "GD": 3, "MS": 2, "GS": 2, "ME": 3}  # D = 3 chars, S = 2 chars
+VALUES_PER_STEP = {"ME": 2}  # ME sends distance, intensity per step
 MAX_VALUE = {2: (1 << 12) - 1, 3: (1 << 18) - 1, 4: (1 << 24) - 1}
 
 
@@ -171,6 +172,7 @@ STATUS_TABLES = {
     "DB": {f"0{i}": f"malfunction simulation {i}" for i in range(1, 6)},
     "MD": _RANGE_STATUS_MD,
     "MS": _RANGE_STATUS_MD,
+    "ME": _RANGE_STATUS_MD,
     "GD": _RANGE_STATUS_GD,
     "GS": _RANGE_STATUS_GD,
 }
@@ -187,7 +189,7 @@ def status_meaning(command: str, status: str) -> str:
         return "SCIP 1.1 error reply (the sensor is not in SCIP 2.0 mode)"
     if status.isdigit():
         n = int(status)
-        if command[:2] in ("MD", "MS"):
+        if command[:2] in SCAN_COMMANDS:
             if 21 <= n <= 49:
                 return f"processing stopped to verify an error (code {n})"
             if 50 <= n <= 97:
@@ -329,7 +331,7 @@ def cmd_simple(name: str, tag: Optional[str] = None) -> bytes:
 def cmd_scan(name: str, start: int, end: int, cluster: int = 1, interval: int = 0, scans: int = 0,
              tag: Optional[str] = None) -> bytes:
     """MD/MS: start(4) end(4) cluster(2) interval(1) scans(2); scans 0 = until QT."""
-    if name not in SCAN_COMMANDS and name not in ("ME",):
+    if name not in SCAN_COMMANDS:
         raise ParameterError(f"not a streaming command: {name!r}")
     p = (_field(start, 4, "start step", 0, 9999) + _field(end, 4, "end step", 0, 9999)
          + _field(cluster, 2, "cluster", 0, 99) + _field(interval, 1, "scan interval", 0, 9)
@@ -537,6 +539,7 @@ class Scan:
     timestamp: int  # sensor ms timer (24 bit), at step 0 of the scan
     values: np.ndarray  # int, mm; values < DMIN are error codes
     interval: int = 0
+    intensities: Optional[np.ndarray] = None  # ME only
     remaining: Optional[int] = None  # MD/MS: remaining scans echoed by the sensor
     tag: Optional[str] = None
 
@@ -557,7 +560,7 @@ def parse_scan_echo(echo: str) -> dict:
     """Fields of an MD/MS/GD/GS echo (the remaining-scans count for MD/MS)."""
     command = echo[:2]
     body, has_tag, tag = echo.partition(";")
-    if command in SCAN_COMMANDS or command == "ME":
+    if command in SCAN_COMMANDS:
         if len(body) != 15:
             raise FramingError(f"{command}: echo {echo!r} is not {command}ssssEEEEccirr")
         f = dict(start=_digits(body[2:6], "start", command), end=_digits(body[6:10], "end", command),
@@ -603,12 +606,17 @@ def decode_scan(resp: Response) -> Scan:
             raise FramingError(f"{cmd}: data block {i} has {len(b)} chars")
     data = b"".join(blocks)
     nchars = ENCODING_CHARS[cmd]
-    n = scan_value_count(f["start"], f["end"], f["cluster"])
+    per = VALUES_PER_STEP.get(cmd, 1)
+    n = scan_value_count(f["start"], f["end"], f["cluster"]) * per
     if len(data) != n * nchars:
         raise FramingError(f"{cmd}: {len(data)} data chars, expected {n} values x {nchars} = {n * nchars}")
     values = decode_array(data, nchars)
+    intensities = None
+    if per == 2:
+        values, intensities = values[0::2].copy(), values[1::2].copy()
     return Scan(command=cmd, start=f["start"], end=f["end"], cluster=f["cluster"], timestamp=timestamp,
-                values=values, interval=f["interval"], remaining=f["remaining"], tag=f["tag"])
+                values=values, interval=f["interval"], remaining=f["remaining"], tag=f["tag"],
+                intensities=intensities)
 
 
 def decode_timer(resp: Response) -> int:

@@ -155,6 +155,8 @@ class ScipEmulator:
         clock_skew_ppm: float = 0.0,
         blind_code: int = 19,
         baud: int = 115200,
+        supports_me: bool = False,
+        intensity_source: Optional[Callable[[float], np.ndarray]] = None,
         seed: int = 0,
     ):
         if protocol not in ("2.0", "1.1", "1.0"):
@@ -170,6 +172,8 @@ class ScipEmulator:
         self.clock_skew = 1.0 + clock_skew_ppm * 1e-6
         self.blind_code = int(blind_code)
         self.default_baud = int(baud)
+        self.supports_me = bool(supports_me)  # the UBG-04LX-F01 does not (ME is a later SCIP 2.x command)
+        self.intensity_source = intensity_source or (lambda now: np.full(MAX_STEP + 1, 1000, np.int64))
         self._rng = np.random.default_rng(seed)
         self._lock = threading.RLock()
         self.scans_sent = 0
@@ -207,7 +211,7 @@ class ScipEmulator:
     def timer(self, now: float) -> int:
         """The sensor's 24-bit ms timer at ``now``."""
         self._clock(now)
-        ms = int(math.floor((now - self._boot) * 1000.0 * self.clock_skew))
+        ms = int(math.floor((now - self._boot) * 1000.0 * self.clock_skew + 1e-6))  # 1e-6: float noise at scan starts
         return (self._timer_base + ms) % scip.TIMER_WRAP
 
     def _scan_values(self, t0: float) -> np.ndarray:
@@ -481,6 +485,11 @@ class ScipEmulator:
     def _cmd_MS(self, cmd, now):
         return self._cmd_MD(cmd, now)
 
+    def _cmd_ME(self, cmd, now):
+        if not self.supports_me:
+            return self._reply(cmd.line, "0D")  # [uncertain] the UBG's exact answer
+        return self._cmd_MD(cmd, now)
+
     # -- streaming ---------------------------------------------------------------------------
 
     def _advance(self, s: _Stream, k: int = 1) -> None:
@@ -506,8 +515,13 @@ class ScipEmulator:
             pre = self._rng.integers(0, 256, f.garbage_len, dtype=np.uint8).tobytes() + b"\n\n"
         if f.error_status_every and n % f.error_status_every == 0:
             return pre + scip.format_reply(echo, f.error_status)
-        nchars = 3 if s.command == "MD" else 2
+        nchars = 2 if s.command == "MS" else 3
         vals = self._select(self._scan_values(t0), s.start, s.end, s.cluster, nchars)
+        if s.command == "ME":
+            inten = np.clip(np.asarray(self.intensity_source(t0), dtype=np.int64), 0, scip.MAX_VALUE[3])
+            step = max(s.cluster, 1)
+            inten = inten[s.start: s.end + 1: step][: vals.size]
+            vals = np.stack([vals, inten], axis=1).ravel()
         payload = scip.format_scan_payload(self.timer(t0), vals, nchars)
         if f.corrupt_checksum_every and n % f.corrupt_checksum_every == 0:
             # the sum of the first data block (timestamp line is 6 bytes: 4 chars, sum, LF)
