@@ -1,0 +1,158 @@
+"""The wrist servo path: the Dynamixel emulator alone, dynamixel-sdk transactions over a pty, and
+wrist_node end to end (JointState rate, MoveWrist time against the motion profile's own time,
+communication-loss detection).
+
+Run: make bench BENCH=wrist   (or scripts/run.sh python bench/bench_wrist.py)
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent / "test"))
+from common import median_time, print_table  # noqa: E402
+
+from hlrf_sim.dynamixel_emulator import DynamixelEmulator, encode_instruction  # noqa: E402
+from hlrf_sim.pty_device import PtyDevice  # noqa: E402
+
+
+def _times(fn, n):
+    ts = np.empty(n)
+    for i in range(n):
+        t0 = time.perf_counter()
+        fn()
+        ts[i] = time.perf_counter() - t0
+    return ts
+
+
+def bench_emulator(rows):
+    emu = DynamixelEmulator(clock=time.monotonic)
+    pkt = encode_instruction(1, 0x02, (122).to_bytes(2, "little") + (14).to_bytes(2, "little"))
+    t = median_time(lambda: emu.handle(pkt, time.monotonic()), repeat=5000)
+    rows.append(["emulator handle(): READ 14 bytes at 122 (pure, no pty)", f"{t * 1e6:.1f} µs", "-"])
+
+
+def bench_sdk(rows, n=500):
+    from dynamixel_sdk import PacketHandler, PortHandler
+
+    emu = DynamixelEmulator()
+    with PtyDevice(emu) as dev:
+        port = PortHandler(dev.path)
+        port.openPort()
+        pk = PacketHandler(2.0)
+        pk.write1ByteTxRx(port, 1, 64, 1)
+        for name, fn in [
+            ("ping", lambda: pk.ping(port, 1)),
+            ("READ 14 bytes at 122 (the node's state read)", lambda: pk.readTxRx(port, 1, 122, 14)),
+            ("WRITE goal position (4 bytes)", lambda: pk.write4ByteTxRx(port, 1, 116, 1000)),
+        ]:
+            ts = _times(fn, n)
+            rows.append([f"dynamixel-sdk over pty: {name}", f"{np.median(ts) * 1e3:.2f} ms",
+                         f"{np.percentile(ts, 99) * 1e3:.2f} ms"])
+        t0 = time.perf_counter()
+        res = pk.ping(port, 9)  # nobody: the SDK's own timeout
+        rows.append(["dynamixel-sdk: ping of an absent ID (timeout)", f"{(time.perf_counter() - t0) * 1e3:.1f} ms",
+                     pk.getTxRxResult(res[1]).replace("[TxRxResult] ", "")])
+        port.closePort()
+
+
+def bench_node(rows):
+    import hlrf_fixtures
+    from harness import ProcessGroup, RosClient
+
+    os.environ.setdefault("ROS_DOMAIN_ID", str(hlrf_fixtures._claim_domain_id()))
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    from action_msgs.msg import GoalStatus
+    from rclpy.action import ActionClient
+    from sensor_msgs.msg import JointState
+
+    from hlrf_interfaces.action import MoveWrist
+
+    tmp = Path(tempfile.mkdtemp(prefix="bench_wrist_"))
+    procs = ProcessGroup(tmp / "logs")
+    ros = RosClient("bench_wrist_client")
+    try:
+        vmax, amax = 3.0, 20.0
+        emu = procs.python("-m", "hlrf_sim.dynamixel_emulator", "--device-file", tmp / "dev", "--max-velocity",
+                           str(vmax), "--max-acceleration", str(amax), "--settle-time", "0.05", name="dxl_emulator")
+        deadline = time.monotonic() + 20
+        while not ((tmp / "dev").exists() and (tmp / "dev").read_text().strip()) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        speed, rate = 2.0, 50.0
+        procs.node("hlrf_driver", "wrist_node", params={"port": (tmp / "dev").read_text().strip(), "speed": speed,
+                                                        "acceleration": 0.0, "publish_rate": rate,
+                                                        "comm_timeout": 0.3})
+        stamps = []
+        ros.node.create_subscription(JointState, "joint_states", lambda m: stamps.append(time.monotonic()), 50)
+        client = ActionClient(ros.node, MoveWrist, "move_wrist")
+        ros.wait_for_nodes({"wrist_node"}, procs=procs)
+        assert client.wait_for_server(timeout_sec=20.0)
+        ros.wait_for(lambda: len(stamps) > 10, 20.0, "JointState")
+        n0, t0 = len(stamps), time.monotonic()
+        time.sleep(3.0)
+        hz = (len(stamps) - n0) / (time.monotonic() - t0)
+        gaps = np.diff(stamps[n0:])
+        rows.append([f"wrist_node JointState rate (publish_rate {rate:g})", f"{hz:.1f} Hz",
+                     f"max gap {gaps.max() * 1e3:.0f} ms"])
+
+        def move(target):
+            fut = client.send_goal_async(MoveWrist.Goal(position=target))
+            ros.wait_for(fut.done, 20.0, "goal response")
+            res = fut.result().get_result_async()
+            return res
+
+        for dist in (0.5, 1.0, 3.0):
+            cur = 0.0
+            r = move(cur)
+            ros.wait_for(r.done, 30.0, "result")
+            t0 = time.monotonic()
+            r = move(cur + dist)
+            ros.wait_for(r.done, 30.0, "result")
+            took = time.monotonic() - t0
+            assert r.result().status == GoalStatus.STATUS_SUCCEEDED, r.result().result.message
+            v, a = min(speed, vmax), amax
+            profile = dist / v + v / a if dist >= v * v / a else 2 * math.sqrt(dist / a)
+            rows.append([f"MoveWrist {dist:g} rad at {speed:g} rad/s (goal sent -> result)", f"{took * 1e3:.0f} ms",
+                         f"profile {profile * 1e3:.0f} ms + settle 50 ms"])
+        fb = []
+        fut = client.send_goal_async(MoveWrist.Goal(position=0.0), feedback_callback=lambda f: fb.append(1))
+        ros.wait_for(fut.done, 20.0, "goal response")
+        ros.wait_for(lambda: fb, 20.0, "feedback")
+        res = fut.result().get_result_async()
+        t0 = time.monotonic()
+        os.kill(emu.pid, signal.SIGUSR1)
+        ros.wait_for(res.done, 20.0, "abort")
+        rows.append(["communication loss: servo silent -> MoveWrist aborted (comm_timeout 0.3 s)",
+                     f"{(time.monotonic() - t0) * 1e3:.0f} ms", res.result().result.message[:40] + "..."])
+        t0 = time.monotonic()
+        n = len(stamps)
+        os.kill(emu.pid, signal.SIGUSR2)
+        ros.wait_for(lambda: len(stamps) > n, 30.0, "JointState again")
+        rows.append(["reconnect: servo answers again -> first JointState", f"{(time.monotonic() - t0) * 1e3:.0f} ms",
+                     "backoff 0.25 s doubling to 5 s"])
+    finally:
+        ros.close()
+        procs.close()
+
+
+def main() -> int:
+    rows = []
+    bench_emulator(rows)
+    bench_sdk(rows)
+    bench_node(rows)
+    print_table("Wrist servo path (median; p99 or note)", ["what", "time", "note"], rows)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
