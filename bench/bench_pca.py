@@ -15,7 +15,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import median_time, print_table  # noqa: E402
 
-from hlrf_bringup.demo import paper_sweep  # noqa: E402
+from hlrf_sim.paper import paper_sweep  # noqa: E402
 from hlrf_perception.plane_fit import pca_fit  # noqa: E402
 
 PAPER_PCA_S = 0.0570  # Sec. 4.3: average PCA time on a 3.3 GHz quad core

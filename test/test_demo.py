@@ -1,4 +1,4 @@
-"""The README's main command prints a plane for the paper's Sec. 3.1 sweep."""
+"""The README's main command: the paper's Sec. 3.1 sweep through the real graph, printed."""
 
 import re
 import subprocess
@@ -6,23 +6,40 @@ import sys
 
 import pytest
 
-
-def run_demo(*args):
-    return subprocess.run([sys.executable, "-m", "hlrf_bringup.demo", *args], capture_output=True, text=True, timeout=120)
+ROW = re.compile(r"^\s*([\d.]+)\s+(\d+)\s+(\d+)\s+([\d.]+)\s+([\d.]+)\s", re.M)
 
 
-def test_demo_prints_the_paper_sweep_plane_within_0_2_degrees():
-    r = run_demo()
-    assert r.returncode == 0, r.stderr
-    rows = re.findall(r"^\s*([\d.]+)\s+(\d+)\s+([\d.]+)\s+([\d.]+)\s", r.stdout, re.M)
-    assert [float(t) for t, *_ in rows] == [0.0, 10.0, 20.0, 30.0], r.stdout
-    for tilt, n, theta_n, err in rows:
-        assert int(n) == 4104
+def run_demo(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "hlrf_bringup.demo", *args], capture_output=True, text=True, timeout=timeout)
+
+
+def check_rows(stdout, tilts):
+    rows = ROW.findall(stdout)
+    assert [float(r[0]) for r in rows] == tilts, stdout
+    for tilt, scans, n, theta_n, err in rows:
+        assert int(scans) == 36 and int(n) == 4104
         assert abs(float(theta_n) - float(tilt)) < 0.2
-        assert float(err) == pytest.approx(abs(float(theta_n) - float(tilt)), abs=2e-4)
+        assert float(err) < 0.2
 
 
-@pytest.mark.parametrize("args,msg", [(["--step", "0"], "--step"), (["--noise", "-1"], "--noise"), (["--step", "abc"], "invalid float")])
+@pytest.mark.graph
+@pytest.mark.timeout(400)
+def test_demo_runs_the_graph_and_prints_planes_within_0_2_degrees():
+    r = run_demo(timeout=380)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "sim_node + plane_detector as separate processes" in r.stdout
+    check_rows(r.stdout, [0.0, 10.0, 20.0, 30.0])
+
+
+def test_offline_demo_prints_the_paper_sweep_plane_within_0_2_degrees():
+    r = run_demo("--offline")
+    assert r.returncode == 0, r.stderr
+    check_rows(r.stdout, [0.0, 10.0, 20.0, 30.0])
+
+
+@pytest.mark.parametrize("args,msg", [(["--step", "0"], "--step"), (["--noise", "-1"], "--noise"),
+                                      (["--step", "abc"], "invalid float"), (["--method", "foo"], "--method"),
+                                      (["--tilts", "75"], "--tilts")])
 def test_demo_rejects_bad_arguments_with_a_message(args, msg):
     r = run_demo(*args)
     assert r.returncode == 2

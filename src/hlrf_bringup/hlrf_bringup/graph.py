@@ -62,12 +62,14 @@ def executable_path(package: str, exe: str) -> Path:
 class Graph:
     """The running processes of one graph."""
 
-    def __init__(self, specs, params_file: Path | None, extra_ros_args=(), log=sys.stderr, env=None):
+    def __init__(self, specs, params_file: Path | None, extra_ros_args=(), log=sys.stderr, env=None, output=None):
+        """``output``: a file the nodes' stdout and stderr go to (default: this process's)."""
         self.specs = list(specs)
         self.params_file = params_file
         self.extra_ros_args = list(extra_ros_args)
         self.log = log
         self.env = env
+        self.output = output
         self.procs: list[tuple[NodeSpec, subprocess.Popen]] = []
 
     def start(self) -> None:
@@ -76,7 +78,8 @@ class Graph:
             if self.params_file is not None:
                 argv += ["--params-file", str(self.params_file)]
             argv += self.extra_ros_args
-            proc = subprocess.Popen(argv, start_new_session=True, env=self.env)
+            out = {} if self.output is None else {"stdout": self.output, "stderr": subprocess.STDOUT}
+            proc = subprocess.Popen(argv, start_new_session=True, env=self.env, stdin=subprocess.DEVNULL, **out)
             self.procs.append((spec, proc))
             print(f"[bringup] started {spec.package}/{spec.executable} (pid {proc.pid})", file=self.log, flush=True)
 
