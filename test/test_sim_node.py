@@ -287,3 +287,59 @@ def test_bad_parameters_stop_the_node_with_a_reason(procs):
     assert not p.alive()
     assert p.proc.returncode == 1
     assert "unknown noise model 'pink'" in p.output()
+
+
+def test_the_real_drivers_run_unchanged_against_serial_mode(procs, ros, tmp_path):
+    """sim_node mode:=serial + hlrf_driver's urg_node and wrist_node: /scan and /joint_states come
+    from the drivers, and the scans see the plate from the angle the driver moved the wrist to."""
+    from rclpy.action import ActionClient
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import JointState, LaserScan
+
+    from hlrf_interfaces.action import MoveWrist
+
+    tilt = 0.25
+    dev = tmp_path / "devices.json"
+    procs.node("hlrf_sim", "sim_node", params={"mode": "serial", "device_file": str(dev), "noise": "none",
+                                               "plate_tilt": tilt, "plate_size": [0.0, 0.0]})
+    ros.wait_for(dev.exists, 20, "device file")
+    paths = json.loads(dev.read_text())
+    procs.node("hlrf_driver", "urg_node", params={"serial_port": paths["lrf"]})
+    procs.node("hlrf_driver", "wrist_node", params={"port": paths["wrist"]})
+    scans = subscribe(ros, LaserScan, "scan", qos_profile_sensor_data)
+    joints = subscribe(ros, JointState, "joint_states")
+    client = ActionClient(ros.node, MoveWrist, "move_wrist")
+    ros.wait_for(lambda: len(scans.msgs) > 3 and len(joints.msgs) > 3 and client.server_is_ready(), 40,
+                 "driver /scan, /joint_states and /move_wrist")
+
+    def check(psi):
+        r = np.asarray(fresh_scan(ros, scans).ranges, dtype=float)
+        ref = expected_scan(tilt, 0.8, psi)
+        hit = np.isfinite(ref)
+        assert r.shape == (682,) and hit.sum() > 200
+        assert np.abs(r[hit] - ref[hit]).max() <= 0.0005 + 1e-6  # millimetre quantisation
+        assert np.all(np.isposinf(r[~hit]))
+
+    check(0.0)
+    handle = wait_future(ros, client.send_goal_async(MoveWrist.Goal(position=1.0)), 10, "goal response")
+    assert handle.accepted
+    res = wait_future(ros, handle.get_result_async(), 30, "result")
+    assert res.result.success, res.result.message
+    psi = res.result.position  # the servo's tick nearest 1.0 rad
+    assert psi == pytest.approx(1.0, abs=2 * math.pi / 4096)
+    time.sleep(0.2)
+    check(psi)
+    client.destroy()
+
+
+def test_run_time_parameter_changes_are_refused_with_a_reason(procs, ros):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    procs.node("hlrf_sim", "sim_node", params={"noise": "none"})
+    cli = ros.node.create_client(SetParameters, "/sim_node/set_parameters")
+    ros.wait_for(cli.service_is_ready, 20, "set_parameters")
+    req = SetParameters.Request(parameters=[Parameter(name="plate_tilt", value=ParameterValue(
+        type=ParameterType.PARAMETER_DOUBLE, double_value=0.3))])
+    resp = wait_future(ros, cli.call_async(req), 10, "set_parameters")
+    assert not resp.results[0].successful and "restart" in resp.results[0].reason

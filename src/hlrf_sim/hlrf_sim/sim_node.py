@@ -16,7 +16,7 @@ from dataclasses import fields
 
 import numpy as np
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.duration import Duration
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -124,6 +124,9 @@ class SimNode(Node):
         self._goal_lock = threading.Lock()
         self._devices = []
 
+        # Parameters are read once, at start: refuse run-time changes instead of ignoring them.
+        self.add_on_set_parameters_callback(lambda params: SetParametersResult(
+            successful=False, reason="sim_node reads its parameters at start; restart it with the new values"))
         if self.mode not in ("topics", "serial"):
             raise ValueError(f"mode must be 'topics' or 'serial', got {self.mode!r}")
         if self.mode == "serial" and not self.realtime:
