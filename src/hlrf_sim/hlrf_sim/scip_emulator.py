@@ -43,6 +43,7 @@ SIGTERM; ``SIGUSR1`` pulls the cable (hangup), ``SIGUSR2`` plugs it back in (reo
 from __future__ import annotations
 
 import argparse
+import collections
 import math
 import os
 import signal
@@ -178,7 +179,7 @@ class ScipEmulator:
         self._lock = threading.RLock()
         self.scans_sent = 0
         self.commands = 0
-        self.log: list = []  # received command lines (bounded)
+        self.log: collections.deque = collections.deque(maxlen=1000)  # received command lines
         self._power_on()
 
     # -- state -------------------------------------------------------------------------------
@@ -287,8 +288,7 @@ class ScipEmulator:
 
     def _command(self, line: bytes, now: float) -> bytes:
         self.commands += 1
-        if len(self.log) < 1000:
-            self.log.append(line)
+        self.log.append(line)
         text = line.decode("latin-1")
         if self.protocol != "2.0":
             if text == "SCIP2.0" and self.protocol == "1.1":
@@ -600,6 +600,7 @@ def main(argv=None) -> int:
     finally:
         dev.close()
         print(f"scip_emulator: closed after {emu.scans_sent} scans, {emu.commands} commands", flush=True)
+        print("scip_emulator: last commands: " + " ".join(c.decode("latin-1") for c in list(emu.log)[-8:]), flush=True)
     return 0
 
 
