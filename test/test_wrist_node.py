@@ -247,3 +247,89 @@ def test_a_missing_port_is_retried_without_crashing(procs, ros, tmp_path):
     assert node.alive()
     assert "cannot open" in node.output()
     assert node.stop() == 0
+
+
+def test_a_vanished_port_is_reopened_and_moves_resume(procs, ros, tmp_path):
+    """The servo's port disappears (emulator gone, like a pulled USB adapter) and comes back under
+    the same name (a udev-style symlink): wrist_node reopens it by itself."""
+    from action_msgs.msg import GoalStatus
+    from rclpy.action import ActionClient
+    from sensor_msgs.msg import JointState
+
+    from hlrf_interfaces.action import MoveWrist
+
+    link = tmp_path / "dynamixel"
+
+    def emulator(tag):
+        dev = tmp_path / f"dev{tag}"
+        p = procs.python("-m", "hlrf_sim.dynamixel_emulator", "--device-file", dev, "--link", link,
+                         "--status-file", tmp_path / f"status{tag}.json", "--position", "0.7", name=f"dxl{tag}")
+        deadline = time.monotonic() + 20
+        while not (dev.exists() and dev.read_text().strip()):
+            assert p.alive() and time.monotonic() < deadline, p.output()
+            time.sleep(0.05)
+        return p
+
+    first = emulator(1)
+    node = procs.node("hlrf_driver", "wrist_node", params={"port": str(link), "speed": 2.0})
+    states = []
+    ros.node.create_subscription(JointState, "joint_states", states.append, 10)
+    ros.wait_for(lambda: states, 20.0, "JointState")
+    assert abs(states[-1].position[0] - 0.7) < 0.005
+    assert first.stop() == 0  # the port vanishes
+    ros.wait_for(lambda: "communication lost" in node.output(), 10.0, "wrist_node to notice")
+    assert node.alive()
+    emulator(2)
+    n = len(states)
+    ros.wait_for(lambda: len(states) > n + 5, 30.0, "JointState from the reopened port")
+    client = ActionClient(ros.node, MoveWrist, "move_wrist")
+    assert client.wait_for_server(timeout_sec=10.0)
+    fut = client.send_goal_async(MoveWrist.Goal(position=1.5))
+    ros.wait_for(fut.done, 10.0, "goal response")
+    res = fut.result().get_result_async()
+    ros.wait_for(res.done, 30.0, "result")
+    assert res.result().status == GoalStatus.STATUS_SUCCEEDED, res.result().result.message
+    status = json.loads((tmp_path / "status2.json").read_text())
+    assert status["torque_enabled"] is True and abs(status["present_position"] - round(1.5 / TICK)) <= 3
+
+
+def test_the_servo_core_opens_pyserial_urls(tmp_path):
+    """DynamixelServo (dynamixel-sdk underneath) on socket://: any pyserial URL, not only tty paths."""
+    import socket
+
+    from hlrf_driver.dynamixel_servo import DynamixelServo, ServoPacketError
+    from hlrf_sim.dynamixel_emulator import DynamixelEmulator
+
+    emu = DynamixelEmulator(dxl_id=4)
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(1)
+
+    def serve():
+        conn, _ = srv.accept()
+        with conn:
+            while True:
+                data = conn.recv(4096)
+                if not data:
+                    return
+                out = emu.handle(data, time.monotonic())
+                if out:
+                    conn.sendall(out)
+
+    t = threading.Thread(target=serve, daemon=True)
+    t.start()
+    servo = DynamixelServo(f"socket://127.0.0.1:{srv.getsockname()[1]}", dxl_id=4, zero_offset=100, direction=-1)
+    servo.open()
+    try:
+        ident = servo.ping()
+        assert (ident.model_number, ident.model_name) == (1020, "XM430-W350")
+        st = servo.read_state()
+        assert st.ticks == 0 and abs(st.position - 100 * TICK) < 1e-9  # direction -1: ticks below the zero grow the angle
+        assert servo.write_goal(-2000 * TICK) == 2100  # 100 + (-1) * (-2000)
+        assert emu.get("goal_position") == 2100
+        with pytest.raises(ServoPacketError) as e:
+            servo.write_goal(-4000 * TICK)  # tick 4100: beyond the servo's Max Position Limit (3413)
+        assert e.value.error == 4  # data range
+    finally:
+        servo.close()
+        srv.close()

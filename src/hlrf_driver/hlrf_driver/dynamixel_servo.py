@@ -175,7 +175,7 @@ class DynamixelServo:
             try:
                 port.baudrate = self.baud
                 ok = port.openPort()
-            except (serial.SerialException, OSError, ValueError) as e:
+            except Exception as e:  # SerialException, OSError, termios.error, ValueError (a bad URL)
                 raise ServoCommError(f"cannot open {self.port_name}: {e}", port_lost=True) from e
             if not ok:
                 raise ServoCommError(f"cannot open {self.port_name} at {self.baud} baud", port_lost=True)
@@ -201,7 +201,7 @@ class DynamixelServo:
             self.transactions += 1
             try:
                 out = fn(port, self.dxl_id, *args)
-            except (serial.SerialException, OSError, TypeError, IndexError) as e:
+            except Exception as e:  # SerialException, OSError, termios.error (EIO on a vanished pty) ...
                 # The SDK leaves its busy flag set when the port fails mid-packet; this port is done.
                 port.is_using = False
                 self.comm_errors += 1

@@ -154,6 +154,16 @@ class WristNode(Node):
     def _poll(self) -> None:
         if self._shutdown.is_set():
             return
+        try:
+            self._poll_once()
+        except Exception as e:  # a bug or an unforeseen port error must not kill the node
+            self.get_logger().error(f"poll failed: {type(e).__name__}: {e}")
+            self._last_error = f"{type(e).__name__}: {e}"
+            self._connected = False
+            self.servo.close()
+            self._next_connect = time.monotonic() + RECONNECT_MAX
+
+    def _poll_once(self) -> None:
         now = time.monotonic()
         if not self._connected:
             if now < self._next_connect:
