@@ -100,11 +100,11 @@ def paper_beam_angles(scan_angle: float = np.radians(40.0)) -> np.ndarray:
     return beam_angles(paper_beam_count(scan_angle))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Plate:
     """A rectangular plate: ``center`` and unit ``normal`` (pointing toward the sensor side),
     in-plane unit axes ``axis_u``, ``axis_v`` and its full ``size`` (along u, along v) in metres;
-    a size of inf (or 0) is unbounded. Expressed in {W} (wrist at angle 0)."""
+    a size of inf (or 0) is unbounded. Expressed in {W} (wrist at angle 0). Compared by identity."""
 
     center: np.ndarray
     normal: np.ndarray
