@@ -58,7 +58,11 @@ if [ ! -f "$VENV/.cmake-patched" ]; then
 fi
 
 # 4. Build src/ with colcon, unless nothing under src/ changed since the last good build.
-SRC_HASH="$(find src -type f -not -name '*.pyc' -not -path '*/__pycache__/*' -printf '%P %s %T@\n' | sort | sha256sum | cut -d' ' -f1)"
+# What a build depends on: the build files' contents and the list of files (Python sources are
+# symlinked by --symlink-install, so editing one needs no rebuild).
+SRC_HASH="$( { find src -type f -not -name '*.pyc' -not -path '*/__pycache__/*' | sort;
+  find src -type f \( -name package.xml -o -name setup.py -o -name setup.cfg -o -name CMakeLists.txt \
+    -o -name '*.msg' -o -name '*.srv' -o -name '*.action' \) -print0 | sort -z | xargs -0 cat; } | sha256sum | cut -d' ' -f1)"
 if [ "$(cat install/.src.sha256 2>/dev/null)" != "$SRC_HASH" ] || [ ! -f install/setup.bash ]; then
   say "building src/ with colcon"
   export PATH="$VENV/bin:$PATH" CMAKE_PREFIX_PATH="$VENV" AMENT_PREFIX_PATH="$VENV"
