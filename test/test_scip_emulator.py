@@ -1,0 +1,320 @@
+"""The emulated UBG-04LX-F01 on its pty, checked by a standalone SCIP client: pyserial only, every
+sum and value checked with this file's own few lines of arithmetic and with worked examples from
+shared/reference/scip2.md -- not with hlrf_driver.scip, which the emulator encodes with."""
+
+import math
+import os
+import time
+
+import numpy as np
+import pytest
+import serial
+
+from hlrf_perception.geometry import PlaneModel
+from hlrf_sim.pty_device import PtyDevice
+from hlrf_sim.scip_emulator import Faults, ScipEmulator, plate_scan_source
+
+
+# -- the independent client ----------------------------------------------------------------------
+
+def sum_char(b: bytes) -> bytes:
+    """scip2.md: add the byte values, keep the low 6 bits, add 0x30."""
+    return bytes(((sum(b) & 0x3F) + 0x30,))
+
+
+def hand_decode(chars: bytes) -> int:
+    v = 0
+    for c in chars:
+        assert 0x30 <= c <= 0x6F, f"character {c:#x} outside the encoding"
+        v = (v << 6) | (c - 0x30)
+    return v
+
+
+def check_status(line: bytes, status: bytes) -> None:
+    assert line == status + sum_char(status), f"status line {line!r}, want {status!r} + sum"
+
+
+def check_info(line: bytes) -> tuple:
+    assert line[-2:-1] == b";", line
+    assert line[-1:] == sum_char(line[:-2]), f"info line {line!r}: sum should be {sum_char(line[:-2])!r}"
+    k, v = line[:-2].decode().split(":", 1)
+    return k, v
+
+
+def check_data(line: bytes) -> bytes:
+    assert line[-1:] == sum_char(line[:-1]), f"data line {line!r}: sum should be {sum_char(line[:-1])!r}"
+    return line[:-1]
+
+
+class Client:
+    def __init__(self, path: str):
+        self.s = serial.serial_for_url(path, baudrate=115200, timeout=0.05)
+        self.buf = b""
+
+    def reply(self, timeout: float = 5.0) -> list:
+        """The lines of the next reply (up to the empty line), terminators removed."""
+        deadline = time.monotonic() + timeout
+        while b"\n\n" not in self.buf:
+            assert time.monotonic() < deadline, f"no complete reply; have {self.buf[:200]!r}"
+            self.buf += self.s.read(max(1, self.s.in_waiting))
+        frame, self.buf = self.buf.split(b"\n\n", 1)
+        return frame.split(b"\n")
+
+    def ask(self, cmd: bytes) -> list:
+        self.s.write(cmd + b"\n")
+        lines = self.reply()
+        assert lines[0] == cmd, f"echo {lines[0]!r} of {cmd!r}"
+        return lines
+
+    def status(self, cmd: bytes) -> bytes:
+        lines = self.ask(cmd)
+        assert len(lines[1]) == 3 and lines[1][2:] == sum_char(lines[1][:2]), lines
+        return lines[1]
+
+    def close(self):
+        self.s.close()
+
+
+PLATE = PlaneModel.paper(math.radians(10.0), 0.8)
+
+
+@pytest.fixture
+def emulator():
+    made = []
+
+    def make(**kw):
+        kw.setdefault("scan_source", plate_scan_source(PLATE))
+        emu = ScipEmulator(**kw)
+        dev = PtyDevice(emu).start()
+        cli = Client(dev.path)
+        made.append((dev, cli))
+        return emu, dev, cli
+
+    yield make
+    for dev, cli in made:
+        cli.close()
+        dev.close()
+
+
+def _values_from_blocks(lines, nchars=3):
+    blocks = [check_data(b) for b in lines]
+    assert all(len(b) == 64 for b in blocks[:-1]) and 1 <= len(blocks[-1]) <= 64
+    data = b"".join(blocks)
+    assert len(data) % nchars == 0
+    return [hand_decode(data[i:i + nchars]) for i in range(0, len(data), nchars)]
+
+
+# -- tests ---------------------------------------------------------------------------------------
+
+def test_hand_worked_examples_of_the_arithmetic_here():
+    # the client's own helpers against scip2.md's examples, so the checks below mean something
+    assert hand_decode(b"CB") == 1234 and hand_decode(b"1Dh") == 5432 and hand_decode(b"m2@0") == 16_000_000
+    assert sum_char(b"00") == b"P" and sum_char(b"99") == b"b" and sum_char(b"02") == b"R"
+    assert sum_char(b"DMIN:20") == b"4" and sum_char(b"AMIN:44") == b"7" and sum_char(b"AFRT:384") == b"6"
+
+
+def test_vv_pp_ii_lines_and_sums(emulator):
+    _, _, c = emulator()
+    vv = c.ask(b"VV")
+    check_status(vv[1], b"00")
+    assert [check_info(ln)[0] for ln in vv[2:]] == ["VEND", "PROD", "FIRM", "PROT", "SERI"]
+    assert dict(check_info(ln) for ln in vv[2:])["PROT"] == "SCIP 2.0"
+    pp = c.ask(b"PP")
+    check_status(pp[1], b"00")
+    for ln in pp[2:]:
+        check_info(ln)
+    # exact lines: the spec's verified sums, and SCAN:2400 by hand
+    # (S83 C67 A65 N78 :58 2 50 4 52 0 48 0 48 = 549; 549 & 63 = 37; 37 + 48 = 85 = 'U')
+    assert pp[3:] == [b"DMIN:20;4", b"DMAX:5600;_", b"ARES:1024;\\", b"AMIN:44;7", b"AMAX:725;o", b"AFRT:384;6",
+                      b"SCAN:2400;U"]
+    assert pp[2].startswith(b"MODL:UBG-04LX-F01")
+    ii = c.ask(b"II")
+    check_status(ii[1], b"00")
+    info = dict(check_info(ln) for ln in ii[2:])
+    assert list(info) == ["MODL", "LASR", "SCSP", "MESM", "SBPS", "TIME", "STAT"]
+    assert info["LASR"] == "OFF" and info["STAT"] == "Sensor works well."
+    int(info["TIME"], 16)  # 6 hex digits, the same timer as the timestamps
+    assert len(info["TIME"]) == 6
+
+
+def test_status_codes_for_commands_modes_and_bad_parameters(emulator):
+    _, _, c = emulator()
+    expect = [
+        (b"BM", b"00P"), (b"BM", b"02R"), (b"QT", b"00P"), (b"XX", b"0Dd"), (b"VVX", b"0Ff"),
+        (b"VV;" + b"a" * 17, b"0Gg"), (b"VV;a*b", b"0Hh"),
+        (b"GD0044072501", b"10Q"),  # laser off
+        (b"MD0044080001000", b"04T"), (b"MD0725004401000", b"05U"), (b"MDxx44072501000", b"01Q"),
+        (b"MD00440725x1000", b"03S"), (b"MD004407250100", b"0Cc"), (b"MD0044072501x00", b"06V"),
+        (b"MD00440725010x0", b"07W"),
+        (b"TM1", b"04T"), (b"TM0", b"00P"), (b"TM0", b"02R"), (b"VV", b"0Ee"), (b"QT", b"0Ee"), (b"TM5", b"01Q"),
+        (b"TM2", b"00P"), (b"TM2", b"03S"),
+        (b"SS115200", b"03S"), (b"SS057600", b"00P"), (b"SS123456", b"02R"), (b"SSabcdef", b"01Q"),
+        (b"CR00", b"03S"), (b"HS1", b"00P"), (b"HS1", b"02R"), (b"HS7", b"01Q"), (b"RS", b"00P"),
+        (b"ME0044072501000", b"0Dd"),  # the UBG has no intensity command
+    ]
+    got = [(cmd, c.status(cmd)) for cmd, _ in expect]
+    assert got == expect
+    # the tag is echoed on the echo line
+    lines = c.ask(b"VV;hello 1")
+    check_status(lines[1], b"00")
+
+
+def test_tm1_returns_the_4_char_timer(emulator):
+    _, _, c = emulator(timer_start=6968824)  # the LOG capture's II TIME value
+    c.status(b"TM0")
+    lines = c.ask(b"TM1")
+    check_status(lines[1], b"00")
+    t = check_data(lines[2])
+    assert len(t) == 4 and hand_decode(t) >= 6968824
+    assert c.status(b"TM2") == b"00P"
+
+
+def test_gd_blocks_sums_and_values(emulator):
+    emu, _, c = emulator(scan_source=plate_scan_source(PlaneModel.paper(0.0, 0.8)))
+    assert c.status(b"BM") == b"00P"
+    lines = c.ask(b"GD0044072501")
+    check_status(lines[1], b"00")
+    assert len(check_data(lines[2])) == 4
+    # the LOG capture's layout for 682 3-char values: 31 lines of 64 + sum, one of 62 + sum
+    assert [len(ln) for ln in lines[3:]] == [65] * 31 + [63]
+    values = _values_from_blocks(lines[3:])
+    assert len(values) == 682
+    # step 384 looks straight down z_w at the plate 800 mm away: 800 = 0*4096 + 12*64 + 32 -> "0<P"
+    data = b"".join(check_data(b) for b in lines[3:])
+    i = (384 - 44) * 3
+    assert data[i:i + 3] == b"0<P" and values[384 - 44] == 800
+    expected = plate_scan_source(PlaneModel.paper(0.0, 0.8))(0.0)[44:726]
+    assert values == expected.tolist()
+
+
+def test_md_stream_counts_down_and_stops(emulator):
+    _, _, c = emulator()
+    lines = c.ask(b"MD0044072501003")
+    assert lines[1:] == [b"00P"]
+    stamps = []
+    for remaining in (b"02", b"01", b"00"):
+        msg = c.reply()
+        assert msg[0] == b"MD00440725010" + remaining
+        check_status(msg[1], b"99")
+        ts = check_data(msg[2])
+        assert len(ts) == 4
+        stamps.append(hand_decode(ts))
+        values = _values_from_blocks(msg[3:])
+        assert values == plate_scan_source(PLATE)(0.0)[44:726].tolist()
+    assert np.diff(stamps).tolist() == [25, 25]  # one scan per 25 ms motor turn (SCAN 2400)
+    info = dict(check_info(ln) for ln in c.ask(b"II")[2:])
+    assert info["LASR"] == "OFF"  # laser off after the last requested scan
+
+
+def test_md_cluster_interval_and_ms_two_char(emulator):
+    src = plate_scan_source(PLATE)(0.0)
+    _, _, c = emulator()
+    c.ask(b"MD0044072503102")
+    stamps = []
+    for remaining in (b"01", b"00"):
+        msg = c.reply()
+        assert msg[0] == b"MD00440725031" + remaining
+        stamps.append(hand_decode(check_data(msg[2])))
+        values = _values_from_blocks(msg[3:])
+        seg = src[44:726]
+        want = []
+        for k in range(0, 682, 3):
+            g = [v for v in seg[k:k + 3] if v >= 20]
+            want.append(min(g) if g else min(seg[k:k + 3]))
+        assert values == want and len(values) == 228
+    assert stamps[1] - stamps[0] == 50  # interval 1: every second turn
+    c.ask(b"MS0300039901001")
+    msg = c.reply()
+    values = _values_from_blocks(msg[3:], nchars=2)
+    assert values == np.minimum(src[300:400], 4095).tolist()
+
+
+def test_qt_stops_a_continuous_stream(emulator):
+    _, _, c = emulator()
+    c.ask(b"MD0044072501000")
+    for _ in range(2):
+        assert c.reply()[0] == b"MD0044072501000"  # remaining stays 00 when continuous
+    c.s.write(b"QT\n")
+    for _ in range(10):
+        msg = c.reply()
+        if msg[0] == b"QT":
+            check_status(msg[1], b"00")
+            break
+    else:
+        raise AssertionError("no QT reply")
+    time.sleep(0.1)
+    assert c.s.read(10000) == b""  # nothing after QT
+
+
+def test_fault_injection_is_seen_by_the_independent_checks(emulator):
+    _, _, c = emulator(faults=Faults(corrupt_checksum_every=2, error_status_every=5))
+    c.ask(b"MD0044072501006")
+    bad_sum, status = [], []
+    for _ in range(6):
+        msg = c.reply()
+        status.append(msg[1])
+        if msg[1] != b"99b":
+            continue
+        ok = all(ln[-1:] == sum_char(ln[:-1]) for ln in msg[2:])
+        bad_sum.append(not ok)
+    # scans 2, 4, 6 corrupted, 5 replaced by status 50 ('5' 53 + '0' 48 = 101; 101 & 63 = 37 -> 'U')
+    assert status == [b"99b"] * 4 + [b"50U", b"99b"]
+    assert bad_sum == [False, True, False, True, True]
+
+
+def test_garbage_injection_precedes_scans(emulator):
+    _, dev, c = emulator(faults=Faults(garbage_every=1, garbage_len=30))
+    c.ask(b"MD0044072501001")
+    raw = c.buf
+    deadline = time.monotonic() + 5
+    while raw.count(b"99b\n") < 1 and time.monotonic() < deadline:
+        raw += c.s.read(max(1, c.s.in_waiting))
+    assert b"MD0044072501000\n99b\n" in raw
+    assert len(raw.split(b"MD0044072501000\n99b\n")[0]) >= 30  # the burst came first
+
+
+def test_scip11_sensor_switches_and_scip10_does_not(emulator):
+    _, _, c = emulator(protocol="1.1")
+    assert c.ask(b"QT")[1:] == [b"E"]  # urg_library's SCIP 1.1 test
+    assert c.ask(b"SCIP2.0")[1:] == [b"0"]  # switched: 1-char status, no sum
+    check_status(c.ask(b"VV")[1], b"00")
+    _, _, c10 = emulator(protocol="1.0")
+    assert c10.ask(b"SCIP2.0")[1:] == [b"E"]
+    assert c10.ask(b"VV")[1:] == [b"E"]
+
+
+def test_hangup_and_reopen(tmp_path):
+    link = tmp_path / "hokuyo"
+    emu = ScipEmulator(plate_scan_source(PLATE))
+    with PtyDevice(emu, link_path=str(link)) as dev:
+        first = dev.path
+        assert os.readlink(link) == first
+        c = Client(str(link))
+        c.ask(b"MD0044072501000")
+        c.reply()
+        dev.hangup()
+        assert not link.exists()
+        with pytest.raises(serial.SerialException):
+            for _ in range(100):
+                c.s.read(4096)
+        c.close()
+        new = dev.reopen()
+        assert os.readlink(link) == new
+        c = Client(str(link))
+        check_status(c.ask(b"VV")[1], b"00")
+        time.sleep(0.1)
+        assert b"99b" not in c.s.read(10000)  # the re-plugged sensor is not streaming
+        c.close()
+
+
+def test_scan_schedule_and_timer_wrap_in_emulated_time():
+    """Driven directly (no pty) with a synthetic clock: one scan per turn, 24-bit wrap."""
+    emu = ScipEmulator(plate_scan_source(PLATE), timer_start=(1 << 24) - 60)
+    emu.handle(b"MD0044072501000\n", 0.0)
+    out = b"".join(emu.tick(k * 0.001) for k in range(1001))
+    frames = [f for f in out.split(b"\n\n") if f.startswith(b"MD0044072501000\n99b")]
+    # scan k starts at k*25 ms and is sent when step 725 is measured (k*25 + 726/1024*25 ms)
+    assert len(frames) == sum(1 for k in range(1, 60) if k * 0.025 + 0.025 * 726 / 1024 <= 1.0) == 39
+    ts = [hand_decode(check_data(f.split(b"\n")[2])) for f in frames]
+    want = [((1 << 24) - 60 + 25 * k) % (1 << 24) for k in range(1, 40)]
+    assert ts == want and ts[2] < ts[1]  # wrapped between the 2nd and 3rd scan
