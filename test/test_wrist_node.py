@@ -153,6 +153,19 @@ def test_cancel_stops_the_servo_where_it_is(procs, ros, tmp_path):
     assert abs(w.status()["present_position"] * TICK - stopped) < 2 * TICK
 
 
+def test_a_new_goal_preempts_the_running_one(procs, ros, tmp_path):
+    GoalStatus = _status_names()
+    w = Wrist(procs, ros, tmp_path, speed=0.5)
+    feedback = []
+    first = w.send(4.0, feedback)
+    assert first.accepted
+    ros.wait_for(lambda: feedback and feedback[-1] > 0.2, 20.0, "the wrist under way")
+    status, res = w.move(0.1)
+    assert status == GoalStatus.STATUS_SUCCEEDED, res.message
+    status, res = w.result(first)
+    assert status == GoalStatus.STATUS_ABORTED and "preempted" in res.message, res.message
+
+
 def test_stall_aborts_with_a_stall_message(procs, ros, tmp_path):
     GoalStatus = _status_names()
     w = Wrist(procs, ros, tmp_path, emu_args=("--stall-at", "0.5"), stall_timeout=0.5)
