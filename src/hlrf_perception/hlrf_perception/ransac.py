@@ -40,14 +40,21 @@ def ransac_iterations(inlier_ratio: float, probability: float, sample_size: int 
 def sample_planes(p: np.ndarray, rng: np.random.Generator, count: int):
     """``count`` planes through 3 random points each: unit normals (k, 3), offsets (k,), with the
     degenerate (collinear or repeated-point) samples dropped, so k <= count."""
-    idx = rng.integers(0, p.shape[0], size=(count, 3))
-    a, b, c = p[idx[:, 0]], p[idx[:, 1]], p[idx[:, 2]]
-    ab, ac = b - a, c - a
-    nrm = np.cross(ab, ac)
-    size = np.linalg.norm(nrm, axis=1)
-    ok = size > _DEGENERATE_SINE * np.linalg.norm(ab, axis=1) * np.linalg.norm(ac, axis=1)
-    nrm = nrm[ok] / size[ok, None]
-    return nrm, np.einsum("ij,ij->i", nrm, a[ok])
+    idx = rng.integers(0, p.shape[0], size=3 * count)
+    s = p[idx].reshape(count, 3, 3)  # sample, vertex, coordinate
+    ab = s[:, 1] - s[:, 0]
+    ac = s[:, 2] - s[:, 0]
+    # The cross product column by column (np.cross costs more than the arithmetic here).
+    nrm = np.empty((count, 3))
+    nrm[:, 0] = ab[:, 1] * ac[:, 2] - ab[:, 2] * ac[:, 1]
+    nrm[:, 1] = ab[:, 2] * ac[:, 0] - ab[:, 0] * ac[:, 2]
+    nrm[:, 2] = ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0]
+    size2 = np.einsum("ij,ij->i", nrm, nrm)
+    ok = size2 > (_DEGENERATE_SINE**2) * np.einsum("ij,ij->i", ab, ab) * np.einsum("ij,ij->i", ac, ac)
+    if not ok.all():
+        nrm, size2, s = nrm[ok], size2[ok], s[ok]
+    nrm /= np.sqrt(size2)[:, None]
+    return nrm, np.einsum("ij,ij->i", nrm, s[:, 0])
 
 
 def _planes_or_raise(p, rng, count, max_draws=50):
@@ -133,55 +140,77 @@ def msac_fit(
     t0 = time.perf_counter()
     points, sweep, viewpoint = split_input(data, viewpoint)
     p = check_points(points)
-    pca_fit(p)  # the typed errors for coincident or collinear input
     if refit not in ("pca", "range_ml"):
         raise ValueError(f"refit must be 'pca' or 'range_ml', got {refit!r}")
+    # PCA on all points: the typed errors for coincident or collinear input, and a free first
+    # hypothesis (the right one when there are no outliers).
+    first = pca_fit(p)
     thr = 2.0 * sigma if threshold is None else float(threshold)
     t2 = thr * thr
     g = make_rng(seed, rng)
     n_all = p.shape[0]
-    sub = p if n_all <= eval_points else p[g.choice(n_all, size=eval_points, replace=False)]
+    sub = p if n_all <= eval_points else p[g.integers(0, n_all, size=eval_points)]
     sub_t = np.ascontiguousarray(sub.T)
-    best_score, best_n, best_d, best_w = np.inf, None, 0.0, 0.0
-    drawn = 0
-    needed = max_iterations
     log1p = math.log(1.0 - probability)
-    while drawn < needed:
+
+    def score(normals, offsets):
+        r = normals @ sub_t
+        r -= offsets[:, None]
+        r *= r
+        np.minimum(r, t2, out=r)
+        return r, r.sum(axis=1)
+
+    def needed(w):
+        good = w**SAMPLE_SIZE
+        if good >= 1.0:
+            return 0
+        if good <= 0.0:
+            return max_iterations
+        return min(max_iterations, int(math.ceil(log1p / math.log(1.0 - good))))
+
+    r, sc = score(first.normal[None, :], np.array([first.offset]))
+    best_score, best_n, best_d = float(sc[0]), first.normal, float(first.offset)
+    need = needed(float(np.count_nonzero(r[0] < t2)) / sub.shape[0])
+    drawn = 0
+    while drawn < need:
         normals, offsets = sample_planes(p, g, batch)
         drawn += batch
         if not len(normals):
             continue
-        r = normals @ sub_t - offsets[:, None]
-        r *= r
-        np.minimum(r, t2, out=r)
-        score = r.sum(axis=1)
-        k = int(np.argmin(score))
-        if score[k] < best_score:
-            best_score, best_n, best_d = float(score[k]), normals[k], float(offsets[k])
-            best_w = float(np.count_nonzero(r[k] < t2)) / sub.shape[0]
-            good = best_w**SAMPLE_SIZE
-            needed = max_iterations if good <= 0.0 else (
-                drawn if good >= 1.0 else min(max_iterations, int(math.ceil(log1p / math.log(1.0 - good))))
-            )
-    if best_n is None:
-        raise CollinearPointsError(f"{drawn} random samples of 3 of the {n_all} points were all collinear")
-    n, d = best_n, best_d
-    inl = np.abs(p @ n - d) < thr
-    est = None
-    for _ in range(max(1, local_iterations)):
-        if refit == "range_ml":
-            from .range_fit import range_ml_fit
+        r, sc = score(normals, offsets)
+        k = int(np.argmin(sc))
+        if sc[k] < best_score:
+            best_score, best_n, best_d = float(sc[k]), normals[k], float(offsets[k])
+            need = needed(float(np.count_nonzero(r[k] < t2)) / sub.shape[0])
+    # Local optimisation: refit on the inliers of all points until the set stops changing.
+    if refit == "range_ml":
+        from .range_fit import range_ml_fit
 
-            est = range_ml_fit(_sub_sweep(sweep, inl))
-        else:
-            est = pca_fit(p[inl])
-        n, d = est.normal, est.offset
-        new = np.abs(p @ n - d) < thr
+        def fit_on(mask):
+            return range_ml_fit(_sub_sweep(sweep, mask))
+    else:
+
+        def fit_on(mask):
+            return pca_fit(p[mask])
+
+    inl = np.abs(p @ best_n - best_d) < thr
+    # PCA on all points already is the least-squares fit of an all-inlier set.
+    est = first if (refit == "pca" and best_n is first.normal and inl.all()) else fit_on(inl)
+    for _ in range(max(1, local_iterations) - 1):
+        new = np.abs(p @ est.normal - est.offset) < thr
         if np.array_equal(new, inl):
             break
         inl = new
-    cov = est.normal_covariance if est.num_points == np.count_nonzero(inl) else None
-    return finish(n, d, p, inl, "msac", t0, viewpoint, normal_covariance=cov)
+        est = fit_on(inl)
+    inl = np.abs(p @ est.normal - est.offset) < thr
+    if est.num_points != np.count_nonzero(inl):
+        # Not converged within local_iterations: report the last fit with its own inliers'
+        # spread (the eigenvalues and covariance are recomputed in finish).
+        return finish(est.normal, est.offset, p, inl, "msac", t0, viewpoint)
+    return finish(
+        est.normal, est.offset, p, inl, "msac", t0, viewpoint,
+        eigenvalues=est.eigenvalues, normal_covariance=est.normal_covariance,
+    )
 
 
 def _sub_sweep(sweep: Sweep | None, mask: np.ndarray) -> Sweep:
