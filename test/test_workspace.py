@@ -14,7 +14,7 @@ from harness import INSTALL
 # When you add a console script to a setup.py, add it here too (one line per package).
 EXPECTED = {
     "hlrf_interfaces": [],
-    "hlrf_driver": ["wrist_node"],
+    "hlrf_driver": ["wrist_node", "urg_node"],
     "hlrf_perception": ["plane_detector"],
     "hlrf_alignment": [],
     "hlrf_sim": ["sim_node"],
