@@ -262,6 +262,27 @@ def test_stall_stops_short_of_the_goal():
     assert int.from_bytes(p, "little") == goal
 
 
+def test_pushing_against_a_block_trips_overload_until_reboot():
+    emu = emulator()
+    emu.set_stall(0.5, now=0.0)
+    emu.set_overload_after(1.0)
+    emu.handle(write(64, 1, 1), 0.0)
+    emu.handle(write(116, round(1.0 / TICK), 4), 0.0)
+    for t in (2.0, 2.5):  # at the block from t=0.5 s on, seen blocked at 2.0
+        _, err, _ = status(emu.handle(read(132, 4), t))
+        assert err == 0
+    _, err, _ = status(emu.handle(read(132, 4), 3.5))
+    assert err == 0x80  # the alert bit: check Hardware Error Status
+    _, err, p = status(emu.handle(read(70, 1), 3.5))
+    assert p[0] == 0x20 and err == 0x80  # overload
+    _, _, p = status(emu.handle(read(64, 1), 3.5))
+    assert p[0] == 0  # Shutdown turned torque off
+    assert status(emu.handle(write(64, 1, 1), 3.6))[1] == 0x80 | 1  # refused (result fail) until reboot
+    assert status(emu.handle(instr(0x08), 4.0))[1] == 0x80  # (the reply still carries the alert)
+    assert status(emu.handle(read(70, 1), 4.1)) == (1, 0, b"\x00")
+    assert status(emu.handle(write(64, 1, 1), 4.1))[1] == 0
+
+
 def test_muted_servo_answers_nothing_until_unmuted():
     emu = emulator()
     emu.set_muted(True)

@@ -176,6 +176,20 @@ def test_stall_aborts_with_a_stall_message(procs, ros, tmp_path):
     assert w.node.alive()
 
 
+def test_an_overload_aborts_with_the_hardware_error_and_is_reported(procs, ros, tmp_path):
+    GoalStatus = _status_names()
+    w = Wrist(procs, ros, tmp_path, emu_args=("--stall-at", "0.5", "--overload-after", "0.3"), stall_timeout=10.0)
+    status, res = w.move(1.0)
+    assert status == GoalStatus.STATUS_ABORTED and "hardware error: overload" in res.message, res.message
+    ros.wait_for(lambda: w.status()["torque_enabled"] is False and w.status()["hardware_error_status"] == 0x20,
+                 5.0, "the emulator's torque off after the overload")
+    ros.wait_for(lambda: any(s.level == b"\x02" and "overload" in s.message for d in w.diagnostics[-3:]
+                             for s in d.status), 10.0, "an ERROR diagnostic naming the overload")
+    status, res = w.move(0.2)  # refused until the servo is rebooted
+    assert status == GoalStatus.STATUS_ABORTED and "reboot" in res.message, res.message
+    assert w.node.alive()
+
+
 def test_move_timeout_aborts_with_a_timeout_message(procs, ros, tmp_path):
     GoalStatus = _status_names()
     w = Wrist(procs, ros, tmp_path, speed=0.3, move_timeout=0.5, stall_timeout=5.0)

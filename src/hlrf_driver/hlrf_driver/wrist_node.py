@@ -58,6 +58,7 @@ class WristNode(Node):
         self._next_connect = 0.0
         self._backoff = RECONNECT_MIN
         self._reconnects = 0
+        self._identity_seen = False  # connected at least once (later connects count as reconnects)
         self._connect_failures = 0
         self._hw_error = 0
         self._torque = False
@@ -142,14 +143,16 @@ class WristNode(Node):
         hw = self.servo.hardware_error()
         ticks = self.servo.hold()
         self.servo.set_profile(p["speed"], p["acceleration"])
-        self.servo.set_torque(True)
-        self._identity, self._hw_error, self._torque = ident, hw, True
+        if not hw:  # with a hardware error the servo refuses torque until it is rebooted
+            self.servo.set_torque(True)
+        self._identity, self._hw_error, self._torque = ident, hw, not hw
         if hw:
-            self.get_logger().error(f"servo reports a hardware error: {describe_hardware_error(hw)} "
-                                    "(reboot the servo to clear it)")
+            self.get_logger().error(f"servo reports a hardware error: {describe_hardware_error(hw)}; torque stays "
+                                    "off (reboot the servo to clear it)")
         self.get_logger().info(f"connected: {ident.model_name} (model {ident.model_number}, firmware "
                                f"{ident.firmware_version}) id {self.servo.dxl_id} on {self.servo.port_name}; "
-                               f"holding at {self.servo.ticks_to_angle(ticks):.4f} rad, torque on")
+                               f"holding at {self.servo.ticks_to_angle(ticks):.4f} rad, torque "
+                               f"{'on' if not hw else 'off'}")
 
     def _poll(self) -> None:
         if self._shutdown.is_set():
@@ -178,13 +181,19 @@ class WristNode(Node):
                 self._next_connect = now + self._backoff
                 self._backoff = min(RECONNECT_MAX, self._backoff * 2.0)
                 return
-            if self._connect_failures or self._reconnects:
+            if self._identity_seen:
                 self._reconnects += 1
+            self._identity_seen = True
             self._connected, self._connect_failures, self._backoff = True, 0, RECONNECT_MIN
         try:
             st = self.servo.read_state()
-            if st.alert:
+            if st.alert and not self._hw_error:
                 self._hw_error = self.servo.hardware_error()
+                self._torque = self.servo.torque_enabled()
+                self.get_logger().error(f"servo hardware error: {describe_hardware_error(self._hw_error)}; torque "
+                                        f"{'on' if self._torque else 'off'} (reboot the servo to clear it)")
+            elif not st.alert:
+                self._hw_error = 0
         except ServoError as e:
             self._note_error(str(e), warn=False)
             lost = getattr(e, "port_lost", False) or time.monotonic() - self._last_good > self._params["comm_timeout"]
@@ -304,6 +313,10 @@ class WristNode(Node):
             return self._result(goal_handle, "abort", False,
                                 f"communication lost: servo id {self.servo.dxl_id} on {self.servo.port_name} is not "
                                 f"answering ({self._last_error or 'not connected'})")
+        if self._hw_error:
+            return self._result(goal_handle, "abort", False,
+                                f"servo hardware error: {describe_hardware_error(self._hw_error)} (reboot the servo "
+                                "to clear it)")
         try:
             self.servo.set_profile(p["speed"], p["acceleration"])
             if not self._torque:

@@ -301,6 +301,8 @@ class DynamixelEmulator:
         self._registered: Optional[list[tuple[int, int]]] = None
         self._stall_at: Optional[float] = None
         self._stall_side = -1
+        self._overload_after: Optional[float] = None
+        self._stalled_since: Optional[float] = None
         self.muted = False
         # counters (for tests and the runner's status)
         self.packets = 0
@@ -381,6 +383,23 @@ class DynamixelEmulator:
     def stall_at(self) -> Optional[float]:
         return self._stall_at
 
+    def set_overload_after(self, seconds: Optional[float]) -> None:
+        """Fault: pushing against the stall block for this long trips the Overload Error (Hardware
+        Error Status bit 5) and, as the default Shutdown (63) setting does, turns torque off.
+        Torque cannot be turned on again (result-fail status) until REBOOT clears the error."""
+        with self._lock:
+            self._overload_after = None if seconds is None else float(seconds)
+            self._stalled_since = None
+
+    def set_hardware_error(self, bits: int, now: Optional[float] = None) -> None:
+        """Fault: set Hardware Error Status (70); any error bit that Shutdown (63) selects turns
+        torque off. 0 clears it (as REBOOT does)."""
+        with self._lock:
+            now = self._clock() if now is None else now
+            self._set("hardware_error_status", int(bits) & 0xFF)
+            if bits & self._get("shutdown"):
+                self._set_torque(False, now)
+
     def set_muted(self, muted: bool) -> None:
         """Communication loss: while muted the servo hears nothing and answers nothing."""
         with self._lock:
@@ -458,6 +477,16 @@ class DynamixelEmulator:
         ptype = 0 if pv == 0 else (1 if pa == 0 else 3)
         self._set("moving_status", (1 if in_position else 0) | (2 if profile_ongoing else 0) | (ptype << 4))
         self._set("realtime_tick", int(now * 1000.0) % 32768)
+        if self._overload_after is not None and self._stall_at is not None and self.torque_enabled:
+            blocked = abs(st.position - self._stall_at) < 1e-6 and abs(self.ticks_to_angle(
+                goal - self._get("homing_offset")) - self._stall_at) > 2 * math.pi / TICKS_PER_REV
+            if not blocked:
+                self._stalled_since = None
+            elif self._stalled_since is None:
+                self._stalled_since = now
+            elif now - self._stalled_since >= self._overload_after:
+                self._stalled_since = None
+                self.set_hardware_error(self._get("hardware_error_status") | 0x20, now)  # overload
 
     # -- the emulator interface (PtyDevice) ----------------------------------------------------
 
@@ -674,6 +703,8 @@ class DynamixelEmulator:
             if it.name == "goal_position":
                 if not self._get("min_position_limit") <= value <= self._get("max_position_limit"):
                     raise _Reject(ERR_DATA_RANGE)
+            if it.name == "torque_enable" and value and self._get("hardware_error_status"):
+                raise _Reject(ERR_RESULT_FAIL)  # a hardware error keeps torque off until REBOOT
             if it.name == "operating_mode" and value not in (0, 1, 3, 4, 5, 16):
                 raise _Reject(ERR_DATA_RANGE)
             writes.append((it, value))
@@ -708,6 +739,7 @@ class DynamixelEmulator:
                 "velocity": st.velocity, "moving": self._get("moving"), "packets": self.packets,
                 "crc_errors": self.crc_errors, "goals": len(self.goals),
                 "torque_changes": len(self.torque_changes),
+                "hardware_error_status": self._get("hardware_error_status"),
             }
 
 
@@ -738,6 +770,8 @@ def main(argv=None) -> int:
     p.add_argument("--lower-limit", type=float, default=0.0, help="rad (default 0)")
     p.add_argument("--upper-limit", type=float, default=math.radians(300.0), help="rad (default 300 deg)")
     p.add_argument("--stall-at", type=float, default=None, help="fault: a mechanical block at this angle, rad")
+    p.add_argument("--overload-after", type=float, default=None,
+                   help="fault: pushing against the --stall-at block this long (s) trips an overload error")
     p.add_argument("--mute-after-goals", type=int, default=None,
                    help="fault: stop answering right after the N-th goal position write")
     args = p.parse_args(argv)
@@ -750,6 +784,8 @@ def main(argv=None) -> int:
                             upper_limit=args.upper_limit, position=args.position)
     if args.stall_at is not None:
         emu.set_stall(args.stall_at)
+    if args.overload_after is not None:
+        emu.set_overload_after(args.overload_after)
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
