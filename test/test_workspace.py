@@ -16,7 +16,7 @@ EXPECTED = {
     "hlrf_interfaces": [],
     "hlrf_driver": ["wrist_node", "urg_node"],
     "hlrf_perception": ["plane_detector"],
-    "hlrf_alignment": [],
+    "hlrf_alignment": ["alignment_server", "calibrate"],
     "hlrf_sim": ["sim_node"],
     "hlrf_bringup": ["bringup", "demo"],
 }

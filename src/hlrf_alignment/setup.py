@@ -6,6 +6,8 @@ PACKAGE = "hlrf_alignment"
 
 # Console scripts: installed under lib/hlrf_alignment/ so that `ros2 run hlrf_alignment EXE` finds them.
 CONSOLE_SCRIPTS = [
+    "alignment_server = hlrf_alignment.alignment_server:main",
+    "calibrate = hlrf_alignment.calibrate:main",
 ]
 
 setup(

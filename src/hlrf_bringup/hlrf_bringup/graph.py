@@ -4,9 +4,8 @@ Each node is the installed console script `lib/PKG/EXE` (what `ros2 run PKG EXE`
 with `--ros-args --params-file FILE`. Ctrl-C (SIGINT) or SIGTERM stops every node cleanly; if a
 node dies the others are stopped too and the exit code says so.
 
-    bringup                     # the simulator graph (sim_node in topic mode + plane_detector)
-    bringup --graph hardware    # urg_node + wrist_node + plane_detector on the real cell
-    bringup --graph serial-sim  # the real drivers against the sim's emulated serial devices
+    bringup                     # the simulator graph (sim_node in topic mode, plane_detector, alignment_server)
+    bringup --graph hardware    # urg_node, wrist_node, plane_detector, alignment_server on the real cell
     bringup --params my.yaml    # your parameter file instead of the package's
 """
 
@@ -30,9 +29,10 @@ class NodeSpec:
 
 
 GRAPHS = {
-    "sim": (NodeSpec("hlrf_sim", "sim_node"), NodeSpec("hlrf_perception", "plane_detector")),
+    "sim": (NodeSpec("hlrf_sim", "sim_node"), NodeSpec("hlrf_perception", "plane_detector"),
+            NodeSpec("hlrf_alignment", "alignment_server")),
     "hardware": (NodeSpec("hlrf_driver", "urg_node"), NodeSpec("hlrf_driver", "wrist_node"),
-                 NodeSpec("hlrf_perception", "plane_detector")),
+                 NodeSpec("hlrf_perception", "plane_detector"), NodeSpec("hlrf_alignment", "alignment_server")),
 }
 
 
