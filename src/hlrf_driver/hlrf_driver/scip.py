@@ -506,10 +506,19 @@ def decode_frame(lines: Sequence[bytes]) -> Response:
                 raise ChecksumError(f"{command}: info line {ln!r}: sum should be {chr(checksum(kv))!r}")
             payload.append(kv)
     else:
-        for ln in lines[2:]:
+        body = lines[2:]
+        full = [ln for ln in body if len(ln) == BLOCK + 1]
+        batch = len(full) >= 4  # data blocks: check their sums at once
+        if batch:
+            a = np.frombuffer(b"".join(full), dtype=np.uint8).reshape(-1, BLOCK + 1)
+            bad = ((a[:, :BLOCK].sum(axis=1, dtype=np.int64) & 0x3F) + 0x30) != a[:, BLOCK]
+            if bad.any():
+                ln = full[int(np.argmax(bad))]
+                raise ChecksumError(f"{command}: line of {len(ln)} chars: sum {chr(ln[-1])!r} should be {chr(checksum(ln[:-1]))!r}")
+        for ln in body:
             if len(ln) < 2:
                 raise FramingError(f"{command}: payload line too short: {ln!r}")
-            if ln[-1] != checksum(ln[:-1]):
+            if not (batch and len(ln) == BLOCK + 1) and ln[-1] != checksum(ln[:-1]):
                 raise ChecksumError(f"{command}: line of {len(ln)} chars: sum {chr(ln[-1])!r} should be {chr(checksum(ln[:-1]))!r}")
             payload.append(ln[:-1])
     return Response(echo=echo, command=command, status=status, payload=tuple(payload))
@@ -734,52 +743,54 @@ class ResponseParser:
     def feed(self, data: bytes) -> None:
         data = bytes(data)
         self.bytes_fed += len(data)
-        pos = 0
-        n = len(data)
-        while pos <= n:
-            i = data.find(LF, pos)
-            if i < 0:
-                rest = data[pos:]
-                if not self._discard_line and rest:
-                    if len(self._partial) + len(rest) > self.max_line:
-                        self._partial.clear()
-                        self._discard_line = True
-                        self._drop(LineTooLongError(f"line longer than {self.max_line} bytes dropped"))
-                    else:
-                        self._partial += rest
-                return
-            seg = data[pos:i]
-            pos = i + 1
+        step = 1 << 16  # bounded work lists, whatever the chunk size
+        for off in range(0, len(data), step):
+            self._feed(data[off:off + step])
+
+    def _too_long(self) -> None:
+        self._partial.clear()
+        self._drop(LineTooLongError(f"line longer than {self.max_line} bytes dropped"))
+
+    def _feed(self, data: bytes) -> None:
+        parts = data.split(LF)
+        rest = parts.pop()  # the bytes after the last LF (a partial line)
+        max_line = self.max_line
+        for seg in parts:
             if self._discard_line:
                 self._discard_line = False
                 continue
-            if len(self._partial) + len(seg) > self.max_line:
+            if self._partial:
+                if len(self._partial) + len(seg) > max_line:
+                    self._too_long()
+                    continue
+                seg = bytes(self._partial) + seg
                 self._partial.clear()
-                self._drop(LineTooLongError(f"line longer than {self.max_line} bytes dropped"))
+            elif len(seg) > max_line:
+                self._too_long()
                 continue
-            line = bytes(self._partial) + seg if self._partial else seg
-            self._partial.clear()
-            self._line(line)
-
-    def _line(self, line: bytes) -> None:
-        if line.endswith(b"\r"):
-            line = line[:-1]
-        if not line:
-            if self._skip_frame:
-                self._skip_frame = False
-            elif self._lines:
-                lines, self._lines = self._lines, []
-                try:
-                    self._put(decode_frame(lines))
-                except ScipError as e:
-                    self._put(e)
-            return
-        if self._skip_frame:
-            return
-        if len(self._lines) >= self.max_lines:
-            self._drop(FramingError(f"reply longer than {self.max_lines} lines dropped"))
-            return
-        self._lines.append(line)
+            if seg and seg[-1] == 0x0D:  # CRLF
+                seg = seg[:-1]
+            if not seg:  # the empty line: end of a reply
+                if self._skip_frame:
+                    self._skip_frame = False
+                elif self._lines:
+                    lines, self._lines = self._lines, []
+                    try:
+                        self._put(decode_frame(lines))
+                    except ScipError as e:
+                        self._put(e)
+            elif self._skip_frame:
+                continue
+            elif len(self._lines) >= self.max_lines:
+                self._drop(FramingError(f"reply longer than {self.max_lines} lines dropped"))
+            else:
+                self._lines.append(seg)
+        if rest and not self._discard_line:
+            if len(self._partial) + len(rest) > max_line:
+                self._too_long()
+                self._discard_line = True
+            else:
+                self._partial += rest
 
     def pop(self) -> Optional[Response]:
         if not self._queue:
