@@ -318,3 +318,73 @@ def test_scan_schedule_and_timer_wrap_in_emulated_time():
     ts = [hand_decode(check_data(f.split(b"\n")[2])) for f in frames]
     want = [((1 << 24) - 60 + 25 * k) % (1 << 24) for k in range(1, 40)]
     assert ts == want and ts[2] < ts[1]  # wrapped between the 2nd and 3rd scan
+
+
+# -- the driver core (hlrf_driver.urg) against the emulator, in this process ---------------------
+
+def _run_driver(emu, link, until, timeout=20.0, **cfg):
+    import threading
+
+    from hlrf_driver.urg import UrgConfig, UrgDriver
+
+    outs = []
+    drv = UrgDriver(UrgConfig(port=str(link), **cfg))
+    stop = threading.Event()
+    th = threading.Thread(target=drv.run, args=(stop, outs.append), daemon=True)
+    th.start()
+    try:
+        deadline = time.monotonic() + timeout
+        while not until(drv, outs):
+            assert time.monotonic() < deadline, f"driver stats: {drv.stats}"
+            time.sleep(0.02)
+    finally:
+        stop.set()
+        th.join(5.0)
+        drv.close()
+    return drv, outs
+
+
+def test_driver_streams_intensities_when_the_sensor_has_me(tmp_path):
+    inten = np.arange(769) % 4000
+    emu = ScipEmulator(plate_scan_source(PLATE), supports_me=True, intensity_source=lambda now: inten)
+    with PtyDevice(emu, link_path=str(tmp_path / "urg")):
+        drv, outs = _run_driver(emu, tmp_path / "urg", lambda d, o: len(o) >= 3, intensity=True)
+    assert drv.stats.intensity and any(c.startswith(b"ME0044072501000") for c in emu.log)
+    o = outs[-1]
+    assert o.intensities is not None and o.intensities.tolist() == inten[44:726].tolist()
+    want = plate_scan_source(PLATE)(0.0)[44:726] / 1000.0
+    hit = want >= 0.02
+    np.testing.assert_allclose(o.ranges[hit], want[hit], rtol=1e-6)
+
+
+def test_driver_without_me_publishes_ranges_only(tmp_path):
+    emu = ScipEmulator(plate_scan_source(PLATE))
+    with PtyDevice(emu, link_path=str(tmp_path / "urg")):
+        drv, outs = _run_driver(emu, tmp_path / "urg", lambda d, o: len(o) >= 3, intensity=True)
+    assert not drv.stats.intensity and outs[-1].intensities is None
+
+
+def test_driver_reconnects_when_the_stream_stops(tmp_path):
+    emu = ScipEmulator(plate_scan_source(PLATE))
+    with PtyDevice(emu, link_path=str(tmp_path / "urg")):
+        def stall_once(d, o):
+            if len(o) == 5 and emu.stream is not None and d.stats.connects == 1:
+                emu.stream = None  # the sensor silently stops sending
+            return d.stats.reconnects >= 1 and len(o) >= 10
+        drv, outs = _run_driver(emu, tmp_path / "urg", stall_once, stream_timeout=0.3)
+    assert drv.stats.stream_timeouts >= 1 and drv.stats.disconnects >= 1
+
+
+def test_driver_calibrated_stamps_follow_the_sensor_clock(tmp_path):
+    emu = ScipEmulator(plate_scan_source(PLATE))
+    with PtyDevice(emu, link_path=str(tmp_path / "urg")):
+        drv, outs = _run_driver(emu, tmp_path / "urg", lambda d, o: len(o) >= 60, calibrate_time=True,
+                                time_offset=0.5)
+    assert math.isfinite(drv.stats.clock_offset) and any(c == b"TM1" for c in emu.log)
+    # stamps follow the sensor's timestamps (25 ms apart), not the arrival times: between changes of
+    # the filter's least-delayed sample they step by exactly 25 ms
+    d = np.diff([o.stamp for o in outs[-40:]])
+    ts = np.diff([o.sensor_time for o in outs[-40:]])
+    assert (ts == 25).all() and (d > 0).all()
+    assert np.median(d) == pytest.approx(0.025, abs=1e-6)
+    assert all(o.stamp - 0.5 < o.receive_time for o in outs[-40:])  # time_offset added; never after reception

@@ -86,7 +86,8 @@ class Urg:
 
 
 def test_laserscan_fields_match_pp_and_ranges_match_the_plate(procs, ros, tmp_path):
-    u = Urg(procs, ros, tmp_path, emu_args=("--tilt", "10", "--distance", "0.8"), laser_frame_id="laser_test")
+    u = Urg(procs, ros, tmp_path, emu_args=("--tilt", "10", "--distance", "0.8"), laser_frame_id="laser_test",
+            publish_intensity=True)
     m = u.scans[-1][1]
     inc = 2 * math.pi / ARES
     assert m.header.frame_id == "laser_test"
@@ -110,6 +111,7 @@ def test_laserscan_fields_match_pp_and_ranges_match_the_plate(procs, ros, tmp_pa
     assert kv["product"] == "SOKUIKI Sensor UBG-04LX-F01" and kv["serial"] == "EMU00001" and kv["protocol"] == "SCIP 2.0"
     assert kv["model"].startswith("UBG-04LX-F01") and kv["state"] == "streaming"
     assert int(kv["scans published"]) >= 3 and int(kv["dropped scans"]) == 0
+    assert kv["intensity"] == "False" and "does not support ME" in u.node.output()  # asked, UBG cannot: warned
 
 
 def test_pulled_cable_reconnects_and_scans_resume(procs, ros, tmp_path):
