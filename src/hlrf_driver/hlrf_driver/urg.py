@@ -410,6 +410,7 @@ class UrgStats:
     disconnects: int = 0
     last_error: str = ""
     last_status: str = ""
+    last_status_time: float = float("-inf")  # time.monotonic() of the last error status
     identity: dict = field(default_factory=dict)  # VV
     info: dict = field(default_factory=dict)  # II
     pp: dict = field(default_factory=dict)
@@ -443,6 +444,7 @@ class UrgDriver:
         self._arrivals: collections.deque = collections.deque(maxlen=200)
         self._status_logged: dict = {}
         self._fail_logged = 0.0
+        self._failing = False  # inside a run of failed connects
 
     # -- connection --------------------------------------------------------------------------
 
@@ -601,6 +603,7 @@ class UrgDriver:
         self.stats.dropped += 1
         self.stats.last_status = f"{e.status}: {e.meaning}"
         now = time.monotonic()
+        self.stats.last_status_time = now
         if now - self._status_logged.get(e.status, -1e9) > 10.0:
             self._status_logged[e.status] = now
             self.log.error("sensor reported status %s on %s: %s", e.status, e.command, e.meaning)
@@ -664,6 +667,7 @@ class UrgDriver:
                                 pass
                         self.connect()
                     backoff = self.config.backoff_initial
+                    self._failing = False
                 except Exception as e:  # noqa: BLE001 - never a crash loop: report, back off, retry
                     self._connect_failed(e, backoff)
                     self._close_port()
@@ -689,8 +693,9 @@ class UrgDriver:
         msg = f"{type(e).__name__}: {e}"
         self.stats.last_error = msg
         now = time.monotonic()
-        # log the first failure, then at most every 10 s (no log flood while the cable is out)
-        if self.stats.connect_failures == 1 or now - self._fail_logged > 10.0:
+        # log the first failure of an outage, then at most every 10 s (no flood while the cable is out)
+        if not self._failing or now - self._fail_logged > 10.0:
+            self._failing = True
             self._fail_logged = now
             self.log.error("cannot connect to %s: %s (retrying, next in %.2g s)", self.config.port, msg, backoff)
 

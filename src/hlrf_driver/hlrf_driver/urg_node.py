@@ -17,6 +17,7 @@ import math
 import signal
 import sys
 import threading
+import time
 from typing import Optional
 
 import rclpy
@@ -214,8 +215,8 @@ class UrgNode(Node):
             hw.level, hw.message = DiagnosticStatus.ERROR, f"{st.state}: {st.last_error or 'no sensor'}"
         elif stat_text and stat_text not in STAT_OK:
             hw.level, hw.message = DiagnosticStatus.WARN, f"sensor status: {stat_text}"
-        elif st.last_status:
-            hw.level, hw.message = DiagnosticStatus.WARN, f"streaming; last error status {st.last_status}"
+        elif time.monotonic() - st.last_status_time < 10.0:
+            hw.level, hw.message = DiagnosticStatus.WARN, f"streaming; error status in the last 10 s: {st.last_status}"
         else:
             hw.level, hw.message = DiagnosticStatus.OK, "streaming"
         kv = {
