@@ -104,7 +104,8 @@ def test_moves_to_commanded_angles_and_reports_them_in_joint_state(procs, ros, t
         ros.wait_for(lambda: len(w.joint_states) > n + 2, 10.0, "more JointStates")
         js = w.joint()
         assert abs(js.position[0] - target) <= 0.005 and abs(js.velocity[0]) < 0.05, js
-        assert abs(w.status()["present_position"] - round(target / TICK)) <= 3
+        ros.wait_for(lambda: abs(w.status()["present_position"] - round(target / TICK)) <= 3, 5.0,
+                     "the emulated servo at the goal")
     assert w.node.alive()
 
 
@@ -228,7 +229,7 @@ def test_communication_loss_aborts_the_move_and_the_node_recovers(procs, ros, tm
 def test_torque_is_off_after_the_node_is_stopped(procs, ros, tmp_path):
     GoalStatus = _status_names()
     w = Wrist(procs, ros, tmp_path)
-    assert w.status()["torque_enabled"] is True
+    ros.wait_for(lambda: w.status()["torque_enabled"] is True, 5.0, "torque on in the emulator")
     status, res = w.move(1.2)
     assert status == GoalStatus.STATUS_SUCCEEDED, res.message
     assert w.node.stop() == 0  # SIGINT: a clean exit

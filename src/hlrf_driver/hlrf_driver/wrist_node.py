@@ -52,6 +52,7 @@ class WristNode(Node):
         self._state: Optional[ServoState] = None
         self._sample = 0  # increments with every good read
         self._last_good = -math.inf
+        self._fail_since: Optional[float] = None  # first failed read of the current failing streak
         self._last_error = ""
         self._connected = False
         self._identity: Optional[ServoIdentity] = None
@@ -181,6 +182,7 @@ class WristNode(Node):
                 self._next_connect = now + self._backoff
                 self._backoff = min(RECONNECT_MAX, self._backoff * 2.0)
                 return
+            self._fail_since = None
             if self._identity_seen:
                 self._reconnects += 1
             self._identity_seen = True
@@ -196,7 +198,12 @@ class WristNode(Node):
                 self._hw_error = 0
         except ServoError as e:
             self._note_error(str(e), warn=False)
-            lost = getattr(e, "port_lost", False) or time.monotonic() - self._last_good > self._params["comm_timeout"]
+            # Lost = failing for comm_timeout (measured over failed attempts, so a starved
+            # executor thread is never mistaken for a silent servo), or the port itself failed.
+            t = time.monotonic()
+            if self._fail_since is None:
+                self._fail_since = t
+            lost = getattr(e, "port_lost", False) or t - self._fail_since >= self._params["comm_timeout"]
             if lost and self._connected:
                 self._connected = False
                 self._next_connect = time.monotonic() + RECONNECT_MIN
@@ -206,7 +213,7 @@ class WristNode(Node):
                     self._cond.notify_all()
             return
         with self._cond:
-            self._state, self._last_good = st, st.stamp
+            self._state, self._last_good, self._fail_since = st, st.stamp, None
             self._sample += 1
             self._cond.notify_all()
         msg = JointState()
@@ -222,7 +229,9 @@ class WristNode(Node):
             self.get_logger().warning(text)
 
     def comm_ok(self) -> bool:
-        return self._connected and time.monotonic() - self._last_good <= self._params["comm_timeout"]
+        """Connected, and not failing for longer than comm_timeout."""
+        fail = self._fail_since
+        return self._connected and (fail is None or time.monotonic() - fail < self._params["comm_timeout"])
 
     def _publish_diagnostics(self) -> None:
         s = DiagnosticStatus()
@@ -338,6 +347,7 @@ class WristNode(Node):
                 self._cond.wait_for(lambda: self._sample != seen or self._shutdown.is_set() or
                                     me["preempt"].is_set() or goal_handle.is_cancel_requested or not self._connected,
                                     timeout=0.1)
+                fresh = self._sample != seen
                 seen, st = self._sample, self._state
             now = time.monotonic()
             if self._shutdown.is_set():
@@ -353,8 +363,13 @@ class WristNode(Node):
                                     f"communication lost: no valid status from servo id {self.servo.dxl_id} on "
                                     f"{self.servo.port_name} for {now - self._last_good:.2f} s "
                                     f"(last error: {self._last_error}); the move was not completed")
-            if st is None or st.stamp < start:
-                continue
+            if now - start > p["move_timeout"]:
+                self._hold()
+                return self._result(goal_handle, "abort", False,
+                                    f"timeout: not within {tol} rad of {target:.4f} rad after {p['move_timeout']} s "
+                                    f"(at {self._position_text()})")
+            if not fresh or st is None or st.stamp < start:
+                continue  # progress is judged on new samples only (stamped when read)
             fb.position = st.position
             goal_handle.publish_feedback(fb)
             err = abs(target - st.position)
@@ -366,17 +381,12 @@ class WristNode(Node):
                 return self._result(goal_handle, "abort", False,
                                     f"servo hardware error: {describe_hardware_error(self._hw_error)}")
             if err < best - eps:
-                best, last_progress = err, now
-            elif err > tol and now - last_progress > p["stall_timeout"]:
+                best, last_progress = err, st.stamp
+            elif err > tol and st.stamp - last_progress > p["stall_timeout"]:
                 self._hold()
                 return self._result(goal_handle, "abort", False,
                                     f"stalled at {st.position:.4f} rad, {err:.4f} rad ({math.degrees(err):.2f} deg) "
                                     f"short of the goal {target:.4f} rad: no progress for {p['stall_timeout']} s")
-            if now - start > p["move_timeout"]:
-                self._hold()
-                return self._result(goal_handle, "abort", False,
-                                    f"timeout: not within {tol} rad of {target:.4f} rad after {p['move_timeout']} s "
-                                    f"(at {st.position:.4f} rad)")
 
     def _position_text(self) -> str:
         st = self._state
