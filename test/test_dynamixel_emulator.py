@@ -162,6 +162,22 @@ def test_torque_on_goal_moves_the_joint_and_moving_clears_at_the_goal():
     assert status(emu.handle(read(123, 1), 2.0))[2][0] & 1  # Moving Status: in position
 
 
+def test_emulator_moves_the_wrist_model_it_is_given_at_the_profile_velocity():
+    wrist = WristModel(max_velocity=1.0, max_acceleration=5.0, settle_time=0.0, position=0.2)
+    emu = DynamixelEmulator(wrist, clock=lambda: 0.0)
+    assert int.from_bytes(status(emu.handle(read(132, 4), 0.0))[2], "little") == round(0.2 / TICK)
+    emu.handle(write(64, 1, 1), 0.0)
+    goal = round(1.2 / TICK)
+    emu.handle(write(116, goal, 4), 0.0)
+    assert wrist.state(10.0).position == pytest.approx(goal * TICK, abs=1e-9)
+    assert max(abs(wrist.state(t / 10).velocity) for t in range(100)) == pytest.approx(1.0)  # the model's limit
+    units = 21  # Profile Velocity 21 x 0.229 rev/min = 0.5036 rad/s
+    assert status(emu.handle(write(112, units, 4), 10.0))[1] == 0
+    emu.handle(write(116, round(0.2 / TICK), 4), 10.0)
+    vmax = max(abs(wrist.state(10.0 + t / 10).velocity) for t in range(60))
+    assert vmax == pytest.approx(units * 0.229 * 2 * math.pi / 60)
+
+
 def test_torque_off_goal_is_accepted_but_the_joint_does_not_move():
     emu = emulator()
     assert status(emu.handle(write(116, 2000, 4), 0.0))[1] == 0
