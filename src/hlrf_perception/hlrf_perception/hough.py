@@ -10,8 +10,8 @@ reference point (the median of the points).
 Level 0 votes with a random subset of the points over the whole hemisphere (alpha, beta in
 (-90, 90) deg) at ``coarse_step``; each further level votes with more points over a window of
 +-``window`` previous cells around the peak at a step ``refine`` times finer, down to
-``final_step``. Each point votes for every (alpha, beta) cell of the level into the two nearest d
-bins with linear weights (np.bincount), so the peak is defined below the d bin width. Loops run
+``final_step``. Each point votes for every (alpha, beta) cell of the level with a triangular
+kernel in d (np.bincount; see _vote), so the peak is defined below the d bin width. Loops run
 over the levels only.
 
 With ``refit`` (default), the points within ``threshold`` of the peak plane get a least-squares
@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 
-from .fit_common import DEFAULT_SIGMA, finish, make_rng, split_input, tangent_basis
+from .fit_common import DEFAULT_SIGMA, finish, make_rng, select, split_input, tangent_basis
 from .plane_fit import check_points, pca_fit
 
 
@@ -40,35 +40,60 @@ def _normals(r0, alpha, beta):
     return local @ r0.T
 
 
-def _vote(normals, qt, width, d_center, half_bins):
-    """Soft votes of the points qt (3, k) (float32, relative to the reference point) for the
-    planes n . q = d_center + j * width, j = -half_bins..half_bins, for each normal: each point
-    adds 1 - f and f to the two bins around its d. Returns the accumulator
-    (len(normals), 2 * half_bins + 1); votes beyond the d window are clipped into the two edge
-    bins on either side, which are zeroed (so the window has half_bins - 2 usable bins a side).
+SUBBINS = 4  # fine d bins per vote width when the votes are binned (see _vote)
+
+
+def _vote(normals, qt, width, d_center, half_bins, exact):
+    """Votes of the points qt (3, k) (float32, relative to the reference point) for the planes
+    n . q = d, for each normal and d in d_center +- half_bins * width. Returns the accumulator
+    (len(normals), M) and the d of each of its M columns.
+
+    Each point votes with the Epanechnikov kernel 1 - t^2 (t = (n . q - d) / width, |t| < 1):
+    a soft vote whose sum over the points, sum(1 - t_i^2) = k_in (1 - mean t^2), peaks where
+    the inliers' squared distances are smallest, so the peak keeps narrowing as the grid gets
+    finer (a triangular or box vote leaves plateaus once a grid step moves the points by less
+    than a bin: the score then ignores how they spread).
+
+    ``exact``: each point adds 1 - f^2 and 1 - (1 - f)^2 to the two bin centres around it
+    (two weighted np.bincount), needed once a grid step moves the points by less than a bin.
+    Otherwise the votes are an unweighted histogram on bins of width / SUBBINS (one
+    np.bincount, ~3x cheaper), smoothed along d by the kernel sampled at those bins.
+    Votes beyond the window are clipped into the edge bins, which are zeroed.
 
     float32 on purpose: it halves the memory traffic of this, the hot loop, and its 1e-7
-    relative error is far below a d bin (>= the inlier threshold)."""
-    nb = 2 * half_bins + 1
+    relative error is far below a bin (>= the inlier threshold / SUBBINS)."""
+    s = 1 if exact else SUBBINS
+    m = (2 * half_bins + 1) * s
     g = normals.shape[0]
     x = normals.astype(np.float32) @ qt
-    x *= np.float32(1.0 / width)
-    x += np.float32(half_bins - d_center / width)
-    i0 = np.floor(x)
-    x -= i0  # x is now f, the weight of the upper bin
-    idx = i0.astype(np.intp)
-    np.clip(idx, 0, nb - 2, out=idx)
-    idx += (np.arange(g, dtype=np.intp) * nb)[:, None]
-    idx = idx.ravel()
-    f = x.ravel()
-    size = g * nb
-    upper = np.bincount(idx, weights=f, minlength=size)
-    acc = np.bincount(idx, minlength=size) - upper
-    acc[1:] += upper[:-1]
-    acc = acc.reshape(g, nb)
-    acc[:, :2] = 0.0
-    acc[:, -2:] = 0.0
-    return acc
+    x *= np.float32(s / width)
+    x += np.float32(half_bins * s - d_center * s / width)
+    # Clipped first, so that truncation is the floor and every index is in range.
+    np.clip(x, 0.0, m - 1.5 if exact else m - 0.5, out=x)
+    idx = x.astype(np.int32)
+    rows = (np.arange(g, dtype=np.int32) * m)[:, None]
+    if exact:
+        np.subtract(x, np.floor(x), out=x)  # f, the distance above the lower bin centre
+        idx += rows
+        flat = idx.ravel()
+        f = x.ravel()
+        f2 = f * f
+        lower = np.bincount(flat, weights=1.0 - f2, minlength=g * m)
+        upper = np.bincount(flat, weights=2.0 * f - f2, minlength=g * m)
+        lower[1:] += upper[:-1]
+        acc = lower.reshape(g, m)
+        d = d_center + (np.arange(m) - half_bins) * width
+    else:
+        from scipy.ndimage import convolve1d
+
+        idx += rows
+        hist = np.bincount(idx.ravel(), minlength=g * m).reshape(g, m).astype(np.float64)
+        t = (np.arange(-s + 1, s) / s).astype(np.float64)
+        acc = convolve1d(hist, 1.0 - t * t, axis=1, mode="constant")
+        d = d_center + ((np.arange(m) + 0.5) / s - half_bins) * width
+    acc[:, :s] = 0.0
+    acc[:, -2 * s :] = 0.0
+    return acc, d
 
 
 def hough_fit(
@@ -79,7 +104,7 @@ def hough_fit(
     final_step: float = math.radians(0.01),
     refine: int = 4,
     window: float = 1.0,
-    coarse_points: int = 256,
+    coarse_points: int = 192,
     level_points: int = 1024,
     axis=None,
     refit: bool = True,
@@ -127,10 +152,10 @@ def hough_fit(
     qmax = float(np.sqrt(np.einsum("ij,ij->i", q, q)).max())
     half = int(math.ceil(qmax / width)) + 3
     normals = _normals(r0, grid, grid)
-    acc = _vote(normals, subset(coarse_points), width, 0.0, half)
+    acc, dvals = _vote(normals, subset(coarse_points), width, 0.0, half, radius * step < width / SUBBINS)
     gi, di = np.unravel_index(int(np.argmax(acc)), acc.shape)
     a0, b0 = grid[gi // cells], grid[gi % cells]
-    d0 = (di - half) * width
+    d0 = float(dvals[di])
     # Finer levels: a window around the peak.
     while step > final_step * (1.0 + 1e-9):
         new = max(step / refine, final_step)
@@ -143,16 +168,16 @@ def hough_fit(
         half = int(math.ceil((width + radius * math.sin(window * step * 1.5)) / width_new)) + 3
         step, width = new, width_new
         npts = n_all if step <= final_step * (1.0 + 1e-9) else level_points
-        acc = _vote(normals, subset(npts), width, d0, half)
+        acc, dvals = _vote(normals, subset(npts), width, d0, half, radius * step < width / SUBBINS)
         gi, di = np.unravel_index(int(np.argmax(acc)), acc.shape)
         a0, b0 = alpha[gi // offs.size], beta[gi % offs.size]
-        d0 = d0 + (di - half) * width
+        d0 = float(dvals[di])
     n = _normals(r0, np.array([a0]), np.array([b0]))[0]
     d = d0 + float(n @ ref)
     inl = np.abs(p @ n - d) < thr
     if refit:
         for _ in range(3):
-            est = pca_fit(p[inl])
+            est = pca_fit(select(p, inl))
             n, d = est.normal, est.offset
             new_inl = np.abs(p @ n - d) < thr
             if np.array_equal(new_inl, inl):

@@ -156,6 +156,14 @@ def _covariance(e, jac, e1, e2, dof_sub=3, jtj=None):
     return basis @ cab @ basis.T
 
 
+def range_ml_arrays(p, u, start, eigenvalues=None, max_iterations: int = 20, tol: float = 1e-7):
+    """range_ml on checked (k, 3) arrays from ``start`` (normal, offset): (normal, offset,
+    eigenvalues (passed through), 3x3 normal covariance). For callers that already hold the
+    points' PCA plane (msac's refit)."""
+    n, c, e, jac, e1, e2, _, jtj = range_ml_core(p, u, start, max_iterations, tol)
+    return n, c, eigenvalues, _covariance(e, jac, e1, e2, jtj=jtj)
+
+
 def range_ml_fit(data, start=None, max_iterations: int = 20, tol: float = 1e-7, viewpoint=None):
     """The maximum-likelihood plane under Gaussian noise along each beam (see the module doc).
 

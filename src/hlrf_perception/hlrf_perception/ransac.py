@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from .fit_common import DEFAULT_SIGMA, finish, ls_normal_covariance, make_rng, split_input
+from .fit_common import DEFAULT_SIGMA, check_sweep, finish, ls_normal_covariance, make_rng, select, split_input
 from .geometry import CollinearPointsError, Sweep
 from .plane_fit import check_points, pca_fit
 
@@ -96,12 +96,12 @@ def ransac_fit(
     n, d = normals[best], float(offsets[best])
     inl = np.abs(p @ n - d) < thr
     if refit:
-        est = pca_fit(p[inl])
+        est = pca_fit(select(p, inl))
         n, d = est.normal, est.offset
         inl = np.abs(p @ n - d) < thr
         return finish(n, d, p, inl, "ransac", t0, viewpoint)
     # The 3-point plane's covariance: its 3 points carry the inliers' residual variance.
-    pin = p[inl]
+    pin = select(p, inl)
     res = pin @ n - d
     s2 = float(res @ res) / max(len(pin) - 3, 1)
     return finish(n, d, p, inl, "ransac", t0, viewpoint, normal_covariance=ls_normal_covariance(_last_sample(p, g, n, d), n, s2))
@@ -122,7 +122,7 @@ def msac_fit(
     max_iterations: int = 2000,
     eval_points: int = 256,
     local_iterations: int = 4,
-    refit: str = "pca",
+    refit: str = "auto",
     seed=None,
     rng: np.random.Generator | None = None,
     viewpoint=None,
@@ -134,14 +134,18 @@ def msac_fit(
     least-squares refit on the inliers of all points and a new inlier set, repeated until the set
     stops changing (at most ``local_iterations`` times).
 
-    ``refit``: "pca" (orthogonal least squares, default) or "range_ml" (the range-space ML plane
-    on the inliers; needs a Sweep). ``threshold`` t defaults to 2 sigma.
+    ``refit``: "pca" (orthogonal least squares on the inliers), "range_ml" (then the range-space
+    ML plane on the final inliers; needs a Sweep) or "auto" (default: range_ml for a Sweep, pca
+    for bare points). ``threshold`` t defaults to 2 sigma.
     """
     t0 = time.perf_counter()
     points, sweep, viewpoint = split_input(data, viewpoint)
     p = check_points(points)
-    if refit not in ("pca", "range_ml"):
-        raise ValueError(f"refit must be 'pca' or 'range_ml', got {refit!r}")
+    if refit not in ("auto", "pca", "range_ml"):
+        raise ValueError(f"refit must be 'auto', 'pca' or 'range_ml', got {refit!r}")
+    use_ml = refit == "range_ml" or (refit == "auto" and sweep is not None)
+    if use_ml:
+        _, _, u = check_sweep(sweep, "msac with refit='range_ml'")
     # PCA on all points: the typed errors for coincident or collinear input, and a free first
     # hypothesis (the right one when there are no outliers).
     first = pca_fit(p)
@@ -182,26 +186,29 @@ def msac_fit(
         if sc[k] < best_score:
             best_score, best_n, best_d = float(sc[k]), normals[k], float(offsets[k])
             need = needed(float(np.count_nonzero(r[k] < t2)) / sub.shape[0])
-    # Local optimisation: refit on the inliers of all points until the set stops changing.
-    if refit == "range_ml":
-        from .range_fit import range_ml_fit
-
-        def fit_on(mask):
-            return range_ml_fit(_sub_sweep(sweep, mask))
-    else:
-
-        def fit_on(mask):
-            return pca_fit(p[mask])
-
+    # Local optimisation: least-squares (PCA) refits on the inliers of all points until the set
+    # stops changing, then (refit "range_ml") the range-space ML plane on that set, started from
+    # its PCA plane, and its own inlier set.
     inl = np.abs(p @ best_n - best_d) < thr
     # PCA on all points already is the least-squares fit of an all-inlier set.
-    est = first if (refit == "pca" and best_n is first.normal and inl.all()) else fit_on(inl)
+    est = first if (best_n is first.normal and inl.all()) else pca_fit(select(p, inl))
     for _ in range(max(1, local_iterations) - 1):
         new = np.abs(p @ est.normal - est.offset) < thr
         if np.array_equal(new, inl):
             break
         inl = new
-        est = fit_on(inl)
+        est = pca_fit(select(p, inl))
+    if use_ml:
+        from .range_fit import range_ml_arrays
+
+        for _ in range(2):
+            n, c, evals, cov = range_ml_arrays(select(p, inl), select(u, inl), (est.normal, est.offset), est.eigenvalues)
+            new = np.abs(p @ n - c) < thr
+            if np.array_equal(new, inl):
+                break
+            inl = new
+            est = pca_fit(select(p, inl))
+        return finish(n, c, p, inl, "msac", t0, viewpoint, eigenvalues=evals, normal_covariance=cov)
     inl = np.abs(p @ est.normal - est.offset) < thr
     if est.num_points != np.count_nonzero(inl):
         # Not converged within local_iterations: report the last fit with its own inliers'
@@ -210,19 +217,4 @@ def msac_fit(
     return finish(
         est.normal, est.offset, p, inl, "msac", t0, viewpoint,
         eigenvalues=est.eigenvalues, normal_covariance=est.normal_covariance,
-    )
-
-
-def _sub_sweep(sweep: Sweep | None, mask: np.ndarray) -> Sweep:
-    from .fit_common import check_sweep
-
-    check_sweep(sweep, "msac with refit='range_ml'")
-    return Sweep(
-        points=sweep.points[mask],
-        origins=sweep.origins[mask],
-        directions=sweep.directions[mask],
-        ranges=sweep.ranges[mask],
-        scan_index=sweep.scan_index[mask],
-        wrist_angles=sweep.wrist_angles,
-        frame_id=sweep.frame_id,
     )
