@@ -388,3 +388,75 @@ def test_driver_calibrated_stamps_follow_the_sensor_clock(tmp_path):
     assert (ts == 25).all() and (d > 0).all()
     assert np.median(d) == pytest.approx(0.025, abs=1e-6)
     assert all(o.stamp - 0.5 < o.receive_time for o in outs[-40:])  # time_offset added; never after reception
+
+
+class _TcpDevice:
+    """The emulator behind a TCP socket (a serial-to-Ethernet bridge), for socket:// URLs."""
+
+    def __init__(self, emu):
+        import socket
+        import threading
+
+        self.emu = emu
+        self.srv = socket.socket()
+        self.srv.bind(("127.0.0.1", 0))
+        self.srv.listen(1)
+        self.srv.settimeout(0.1)
+        self.port = self.srv.getsockname()[1]
+        self.stop = threading.Event()
+        self.th = threading.Thread(target=self._run, daemon=True)
+        self.th.start()
+
+    def _run(self):
+        import select
+        import socket
+
+        conn = None
+        while not self.stop.is_set() and conn is None:
+            try:
+                conn, _ = self.srv.accept()
+            except socket.timeout:
+                pass
+        if conn is None:
+            return
+        conn.settimeout(1.0)
+        with conn:
+            while not self.stop.is_set():
+                r, _, _ = select.select([conn], [], [], 0.002)
+                now = time.monotonic()
+                out = b""
+                if r:
+                    data = conn.recv(4096)
+                    if not data:
+                        return
+                    out += self.emu.handle(data, now)
+                out += self.emu.tick(now)
+                if out:
+                    conn.sendall(out)
+
+    def close(self):
+        self.stop.set()
+        self.th.join(2.0)
+        self.srv.close()
+
+
+def test_driver_over_a_socket_url():
+    emu = ScipEmulator(plate_scan_source(PLATE))
+    tcp = _TcpDevice(emu)
+    io = {}
+
+    def until(d, o):
+        if d.client is not None:
+            io.update(reads=d.client.reads, bytes=d.client.bytes_in)
+        return len(o) >= 20
+
+    try:
+        drv, outs = _run_driver(emu, f"socket://127.0.0.1:{tcp.port}", until)
+    finally:
+        tcp.close()
+    # whole chunks per read, not byte by byte (pyserial's socket in_waiting is only 0 or 1)
+    assert io["bytes"] / io["reads"] > 200, io
+    want = plate_scan_source(PLATE)(0.0)[44:726] / 1000.0
+    hit = want >= 0.02
+    np.testing.assert_allclose(outs[-1].ranges[hit], want[hit], rtol=1e-6)
+    assert drv.stats.dropped == 0

@@ -20,6 +20,7 @@ from __future__ import annotations
 import collections
 import logging
 import math
+import select
 import threading
 import time
 from dataclasses import dataclass, field
@@ -49,14 +50,26 @@ def open_port(url: str, baud: int = 115200, timeout: float = 0.05):
 class ScipClient:
     """Command/response and scan reading over a pyserial-like port."""
 
-    def __init__(self, port, clock: Callable[[], float] = time.time, max_read: int = 8192):
+    def __init__(self, port, clock: Callable[[], float] = time.time, max_read: int = 8192, read_timeout: float = 0.05):
         self.port = port
         self.clock = clock
         self.max_read = max_read
+        self.read_timeout = read_timeout
         self.parser = scip.ResponseParser()
         self._ready: collections.deque = collections.deque()  # (Response | ScipError, host time)
         self.frame_errors = 0  # bad frames skipped while waiting for a command's reply
         self.bytes_in = 0
+        self.reads = 0
+        # Ports with a file descriptor (posix serial, pty, socket://) are read with select() and
+        # non-blocking reads: whatever has arrived, at once. (pyserial's socket in_waiting is only
+        # 0 or 1, so read(in_waiting) would go byte by byte.) Others use blocking reads.
+        self._fd = None
+        try:
+            fd = port.fileno()
+            port.timeout = 0
+            self._fd = fd
+        except Exception:  # noqa: BLE001 - no fileno (rfc2217://, test doubles)
+            self._fd = None
 
     # -- low level ---------------------------------------------------------------------------
 
@@ -68,10 +81,17 @@ class ScipClient:
 
     def _read_some(self) -> bool:
         """One read (blocks up to the port timeout); True if bytes came."""
-        n = getattr(self.port, "in_waiting", 0) or 0
-        data = self.port.read(min(max(n, 1), self.max_read))
+        if self._fd is not None:
+            r, _, _ = select.select([self._fd], [], [], self.read_timeout)
+            if not r:
+                return False
+            data = self.port.read(self.max_read)  # pyserial raises on a hung-up device
+        else:
+            n = getattr(self.port, "in_waiting", 0) or 0
+            data = self.port.read(min(max(n, 1), self.max_read))
         if not data:
             return False
+        self.reads += 1
         t = self.clock()
         self.bytes_in += len(data)
         self.parser.feed(data)
@@ -495,7 +515,7 @@ class UrgDriver:
         self._close_port()
         self.stats.state = "connecting"
         self.port = self.opener(cfg.port, cfg.baud, cfg.read_timeout)
-        c = self.client = ScipClient(self.port, clock=self.clock)
+        c = self.client = ScipClient(self.port, clock=self.clock, read_timeout=cfg.read_timeout)
         c.drain()
         self.stats.identity = {}
         bauds = [cfg.baud]
