@@ -140,6 +140,7 @@ def bench_node(rows):
         ros.wait_for(lambda: len(stamps) > n, 30.0, "JointState again")
         rows.append(["reconnect: servo answers again -> first JointState", f"{(time.monotonic() - t0) * 1e3:.0f} ms",
                      "backoff 0.25 s doubling to 5 s"])
+        client.destroy()
     finally:
         ros.close()
         procs.close()
