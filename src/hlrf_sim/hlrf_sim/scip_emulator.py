@@ -294,7 +294,7 @@ class ScipEmulator:
             if text == "SCIP2.0" and self.protocol == "1.1":
                 self.protocol = "2.0"
                 return self._reply(text, "0")  # SCIP1.1 answer: 1-char status, no sum
-            return text.encode("latin-1") + b"\nE\n\n"  # SCIP1.x error reply
+            return self._reply(text, "E")  # SCIP1.x error reply: 1-char status, no sum
         try:
             cmd = scip.parse_command(line)
         except scip.StatusError as e:
