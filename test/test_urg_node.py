@@ -205,3 +205,28 @@ def test_runtime_parameter_changes_are_validated_and_applied(procs, ros, tmp_pat
     ok = set_params(angle_min=-math.pi, cluster=3)
     assert all(r.successful for r in ok)
     u.wait(lambda: len(u.scans[-1][1].ranges) == math.ceil(682 / 3), 20.0, "scans with cluster 3")
+
+
+@pytest.mark.parametrize("params,word", [
+    ({"cluster": 0}, "cluster"),
+    ({"skip": 10}, "skip"),
+    ({"angle_min": 1.0, "angle_max": -1.0}, "angle_min"),
+    ({"serial_baud": 12345}, "serial_baud"),
+    ({"time_offset": 20.0}, "time_offset"),
+    ({"angle_max": "wide"}, "angle_max"),
+])
+def test_invalid_parameters_stop_the_node_with_a_clear_message(procs, tmp_path, params, word):
+    p = procs.node("hlrf_driver", "urg_node", params={"serial_port": str(tmp_path / "none"), **params})
+    deadline = time.monotonic() + 20
+    while p.alive() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert p.proc.returncode == 2, p.output()
+    out = p.log_path.read_text()
+    assert "invalid parameter" in out and word in out, out
+
+
+def test_integer_values_for_double_parameters_are_accepted(procs, ros, tmp_path):
+    u = Urg(procs, ros, tmp_path, angle_min=-1, angle_max=1, time_offset=0)
+    m = u.scans[-1][1]
+    # +-1 rad -> steps 384 -+ 163 (floor(1024/2pi + 0.5) = 163)
+    assert len(m.ranges) == 2 * 163 + 1

@@ -81,6 +81,7 @@ def _d(description: str, type_: int, **range_) -> ParameterDescriptor:
     if "fval" in range_:
         lo, hi = range_["fval"]
         d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+        d.dynamic_typing = True  # doubles also take integers (angle_max:=2); checked by validate()
     return d
 
 
@@ -110,17 +111,25 @@ PARAMETERS = {
 }
 
 
-def validate(values: dict) -> None:
-    """Cross-checks descriptors cannot express; raises ConfigError."""
+def validate(values: dict) -> dict:
+    """Types, ranges and cross-checks; returns the values with doubles as floats, raises ConfigError."""
+    values = dict(values)
+    for k, (default, desc) in PARAMETERS.items():
+        v = values[k]
+        if isinstance(default, float):
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ConfigError(f"{k} must be a number, got {v!r}")
+            v = values[k] = float(v)
+            r = desc.floating_point_range[0]
+            if not (math.isfinite(v) and r.from_value <= v <= r.to_value):
+                raise ConfigError(f"{k} = {v} is outside [{r.from_value:.6g}, {r.to_value:.6g}]")
     if values["serial_baud"] not in BAUD_RATES:
         raise ConfigError(f"serial_baud {values['serial_baud']} is not a SCIP bit rate; use one of {list(BAUD_RATES)}")
     if not values["angle_min"] < values["angle_max"]:
         raise ConfigError(f"angle_min ({values['angle_min']}) must be smaller than angle_max ({values['angle_max']})")
     if not str(values["serial_port"]).strip():
         raise ConfigError("serial_port is empty")
-    for k in ("angle_min", "angle_max", "time_offset"):
-        if not math.isfinite(values[k]):
-            raise ConfigError(f"{k} must be finite, got {values[k]}")
+    return values
 
 
 def _stamp(t: float) -> Time:
@@ -133,8 +142,7 @@ class UrgNode(Node):
         super().__init__("urg_node", **kwargs)
         for name, (default, desc) in PARAMETERS.items():
             self.declare_parameter(name, default, desc)
-        self._values = {n: self.get_parameter(n).value for n in PARAMETERS}
-        validate(self._values)
+        self._values = validate({n: self.get_parameter(n).value for n in PARAMETERS})
         self.driver = UrgDriver(self._config(self._values), logger=_RosLog(self.get_logger()),
                                 clock=lambda: self.get_clock().now().nanoseconds * 1e-9)
         self.scan_pub = self.create_publisher(LaserScan, "scan", 20)
@@ -162,7 +170,7 @@ class UrgNode(Node):
             if p.name in new:
                 new[p.name] = p.value
         try:
-            validate(new)
+            new = validate(new)
         except ConfigError as e:
             return SetParametersResult(successful=False, reason=str(e))
         changed = {k for k in new if new[k] != self._values[k]}
