@@ -29,6 +29,10 @@ def test_demo_runs_the_graph_and_prints_planes_within_0_2_degrees():
     assert r.returncode == 0, r.stdout + r.stderr
     assert "sim_node + plane_detector as separate processes" in r.stdout
     check_rows(r.stdout, [0.0, 10.0, 20.0, 30.0])
+    # The Fig. 4 loop: 20 deg > θref = 5 deg, one alignment (Em = 3 deg), then accepted.
+    assert "succeeded after 2 measurement(s)" in r.stdout, r.stdout
+    m = re.search(r"true plate angle now ([\d.]+)°, error of the accepted plane ([\d.]+)°", r.stdout)
+    assert m and abs(float(m.group(1)) - 3.0) < 0.3 and float(m.group(2)) < 0.2, r.stdout
 
 
 def test_offline_demo_prints_the_paper_sweep_plane_within_0_2_degrees():

@@ -153,7 +153,8 @@ class AlignmentServer(Node):
                 return result
             except AlignmentAborted as e:
                 goal_handle.abort()
-                result.success, result.message = False, str(e)
+                result.iterations = fb.iteration  # the measurement that failed
+                result.success, result.message = False, f"measurement {fb.iteration}: {e}"
                 return result
             except Exception as e:  # never let a goal take the node down
                 self.get_logger().error(f"align_plane failed unexpectedly: {type(e).__name__}: {e}")

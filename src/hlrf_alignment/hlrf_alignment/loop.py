@@ -24,7 +24,8 @@ class Outcome:
 
 def run_alignment(detect, align, reference_angle: float, max_iterations: int, feedback=lambda *_: None) -> Outcome:
     """``detect()`` -> plane; ``align(normal)`` -> (success, message, rotation);
-    ``feedback(iteration, plane_angle, state)`` with state "measuring" or "aligning".
+    ``feedback(iteration, plane_angle, state)`` with state "measuring" (once with NaN when a
+    measurement starts, once with its θn) or "aligning".
     Raises nothing for a plate that cannot be reached: the Outcome says why."""
     if not (math.isfinite(reference_angle) and reference_angle > 0):
         raise ValueError(f"reference angle must be > 0 rad, got {reference_angle}")
@@ -32,7 +33,7 @@ def run_alignment(detect, align, reference_angle: float, max_iterations: int, fe
         raise ValueError(f"max_iterations must be >= 1, got {max_iterations}")
     history, plane = [], None
     for it in range(1, max_iterations + 1):
-        feedback(it, history[-1] if history else float("nan"), "measuring")
+        feedback(it, float("nan"), "measuring")  # started; the angle follows when measured
         plane = detect()
         history.append(float(plane.plane_angle))
         feedback(it, plane.plane_angle, "measuring")

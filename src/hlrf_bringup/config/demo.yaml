@@ -20,3 +20,4 @@ plane_detector:
     scan_angle: 0.6981317007977318        # 40 deg
     wrist_lower_limit: 0.0
     wrist_upper_limit: 6.283185307179586
+    scan_timeout: 5.0                     # generous: the demo may share a busy machine

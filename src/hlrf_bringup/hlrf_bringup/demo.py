@@ -3,7 +3,9 @@
 For each plate angle θp it starts sim_node (plate 800 mm away tilted by θp, range noise uniform
 in ±10 mm, a wrist that turns a full circle) beside one plane_detector, sends /detect_plane
 with Δθw = 10° (36 scans × 114 beams = 4104 points), and prints the plane against the truth
-the simulator publishes on /sim/plane. Every node is a separate process talking over DDS.
+the simulator publishes on /sim/plane. Then it runs the paper's Fig. 4 loop once through
+alignment_server (/align_plane: detect, align the tool with mechanical error Em = 3°, detect
+again). Every node is a separate process talking over DDS.
 
 --offline skips the graph and runs the same sweep in this process (the pure core only).
 """
@@ -79,6 +81,11 @@ class _Client:
         with self._truth_lock:
             self.truth = msg
 
+    def others(self, names=("sim_node", "plane_detector", "alignment_server", "urg_node", "wrist_node"), wait=2.0):
+        """hlrf nodes already running on this domain (they would answer our goals too)."""
+        time.sleep(wait)  # discovery
+        return sorted({n for n, _ns in self.node.get_node_names_and_namespaces() if n in names})
+
     def wait_truth(self, tilt, timeout):
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
@@ -137,8 +144,13 @@ def run_graph(args) -> int:
     client = None
     code = 0
     try:
-        detector.start()
         client = _Client()
+        busy = client.others()
+        if busy:
+            print(f"demo: {', '.join(busy)} already running on ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}; "
+                  "stop them or run the demo on another domain (ROS_DOMAIN_ID=N make demo)", file=sys.stderr)
+            return 1
+        detector.start()
         if not client.client.wait_for_server(timeout_sec=30.0):
             print("demo: /detect_plane did not come up within 30 s", file=sys.stderr)
             return 1
@@ -171,11 +183,70 @@ def run_graph(args) -> int:
                        p.compute_time, elapsed), flush=True)
         if code == 0:
             print(f"largest angle between fitted and true normal: {worst:.4f}°")
+        if code == 0 and not args.no_align:
+            code = run_alignment_phase(args, client, params, log, out)
     finally:
         if client is not None:
             client.close()
         detector.stop()
     return code
+
+
+def run_alignment_phase(args, client, params, log, out) -> int:
+    """The Fig. 4 loop on a plate at --align-tilt with Em = 3°, θref = --reference (degrees)."""
+    from hlrf_perception.geometry import angle_between_normals
+    from rclpy.action import ActionClient
+
+    from hlrf_interfaces.action import AlignPlane
+
+    from .graph import Graph, NodeSpec
+
+    tilt = math.radians(args.align_tilt)
+    print(f"\nFig. 4 loop (/align_plane): plate at θp = {args.align_tilt:g}°, Em = 3°, θref = {args.reference:g}°, "
+          f"Δθw = 30° over 0..300°, {args.method}", flush=True)
+    nodes = [NodeSpec("hlrf_sim", "sim_node"), NodeSpec("hlrf_alignment", "alignment_server")]
+    ros_args = ["-p", f"plate_tilt:={tilt!r}", "-p", f"seed:={args.seed}", "-p", "em:=0.05235987755982989",
+                "-p", "em_mode:=fixed", "-p", f"noise_half_width:={args.noise / 1000.0!r}",
+                "-p", f"noise:={'uniform' if args.noise > 0 else 'none'}"]
+    aligner = ActionClient(client.node, AlignPlane, "align_plane")
+    with Graph(nodes, params, ros_args, log=log, output=out):
+        if client.wait_truth(tilt, 30.0) is None or not aligner.wait_for_server(timeout_sec=30.0):
+            print("demo: sim_node or alignment_server did not come up", file=sys.stderr)
+            return 1
+        goal = AlignPlane.Goal()
+        goal.reference_angle, goal.max_iterations = math.radians(args.reference), 4
+        goal.method, goal.wrist_step = args.method, math.radians(30.0)
+        feedback, done = [], threading.Event()
+        t0 = time.monotonic()
+        fut = aligner.send_goal_async(goal, feedback_callback=lambda fb: feedback.append(fb.feedback))
+        fut.add_done_callback(lambda _f: done.set())
+        if not done.wait(10.0) or not fut.result().accepted:
+            print("demo: /align_plane did not accept the goal", file=sys.stderr)
+            return 1
+        done.clear()
+        res = fut.result().get_result_async()
+        res.add_done_callback(lambda _f: done.set())
+        if not done.wait(180.0):
+            print("demo: /align_plane gave no result within 180 s", file=sys.stderr)
+            return 1
+        r = res.result().result
+        elapsed = time.monotonic() - t0
+        time.sleep(0.6)  # the latched truth after the last alignment
+        truth = client.truth
+    for f in feedback:
+        if f.state == "measuring" and math.isfinite(f.plane_angle):
+            print(f"  measurement {f.iteration}: θn = {math.degrees(f.plane_angle):.3f}°")
+        elif f.state == "aligning":
+            print(f"  aligning the tool with that normal (Em = 3°)")
+    if not r.success:
+        print(f"  FAILED after {r.iterations} measurement(s) in {elapsed:.1f} s: {r.message}")
+        return 1
+    p = r.plane
+    err = math.degrees(angle_between_normals([p.normal.x, p.normal.y, p.normal.z],
+                                             [truth.normal.x, truth.normal.y, truth.normal.z]))
+    print(f"  succeeded after {r.iterations} measurement(s) in {elapsed:.1f} s: {r.message}")
+    print(f"  true plate angle now {math.degrees(truth.plane_angle):.3f}°, error of the accepted plane {err:.4f}°")
+    return 0 if r.success else 1
 
 
 def main(argv=None) -> int:
@@ -190,6 +261,9 @@ def main(argv=None) -> int:
     ap.add_argument("--tilts", type=float, nargs="+", default=[0.0, 10.0, 20.0, 30.0], help="plate tilts θp in degrees")
     ap.add_argument("--params", type=Path, help="parameter file (default: hlrf_bringup/config/demo.yaml)")
     ap.add_argument("--verbose", action="store_true", help="show the nodes' own log output")
+    ap.add_argument("--no-align", action="store_true", help="skip the Fig. 4 alignment loop")
+    ap.add_argument("--align-tilt", type=float, default=20.0, help="plate angle for the alignment loop in degrees (default 20)")
+    ap.add_argument("--reference", type=float, default=5.0, help="θref for the alignment loop in degrees (default 5)")
     args = ap.parse_args(argv)
     from hlrf_perception.estimators import METHODS
 
@@ -201,6 +275,10 @@ def main(argv=None) -> int:
         ap.error(f"--noise must be >= 0 mm, got {args.noise}")
     if any(not 0.0 <= t < 60.0 for t in args.tilts):
         ap.error("--tilts must be in [0, 60) degrees")
+    if not 0.0 <= args.align_tilt < 45.0:
+        ap.error("--align-tilt must be in [0, 45) degrees")
+    if not args.reference > 0.0:
+        ap.error("--reference must be > 0 degrees")
     if args.params is not None and not args.params.is_file():
         ap.error(f"--params: {args.params} does not exist")
     return run_offline(args) if args.offline else run_graph(args)
