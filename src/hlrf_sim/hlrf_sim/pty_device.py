@@ -43,8 +43,8 @@ can be configured once with a stable name, like a udev ``/dev/hokuyo`` link.
 * ``reopen()`` plugs the cable back in: a new pty pair (usually a new ``/dev/pts/N``; the
   symlink, if any, points at it again), ``emulator.reset()`` if it has one. Returns the new path.
 * ``inject(data)`` writes raw bytes to the host now (fault injection from tests).
-* ``wait_for_host_open``-style checks are left to the caller; ``bytes_in``/``bytes_out``/
-  ``dropped_bytes``/``errors`` are counters for tests and diagnostics.
+* ``bytes_in``/``bytes_out``/``dropped_bytes``/``errors``/``generation`` (incremented on every
+  (re)open) are counters for tests and diagnostics.
 
 An exception raised inside the emulator is logged (``logging``), counted in ``errors`` and
 ``last_error``, and does not stop the server: the host just gets no reply, as from a real device
