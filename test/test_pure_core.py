@@ -1,0 +1,33 @@
+"""Pure core, thin nodes: every module except the nodes imports without rclpy."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+# The thin ROS layers: nodes, the launcher and the demo that talks to the graph.
+ROS_LAYER = {"urg_node", "wrist_node", "plane_detector_node", "sim_node", "alignment_server", "demo", "graph"}
+
+
+def core_modules():
+    mods = []
+    for pkg in sorted(p for p in SRC.iterdir() if (p / "setup.py").is_file()):
+        for f in sorted((pkg / pkg.name).glob("*.py")):
+            if f.stem not in ROS_LAYER and f.stem != "__init__":
+                mods.append(f"{pkg.name}.{f.stem}")
+    return mods
+
+
+def test_there_are_core_modules_in_every_python_package():
+    pkgs = {m.split(".")[0] for m in core_modules()}
+    assert {"hlrf_perception", "hlrf_sim", "hlrf_driver", "hlrf_alignment"} <= pkgs
+
+
+@pytest.mark.parametrize("module", core_modules())
+def test_core_module_imports_without_rclpy(module):
+    # rclpy = None in sys.modules makes any `import rclpy` raise ImportError.
+    code = f"import sys; sys.modules['rclpy'] = None; import {module}; assert 'rclpy' not in sys.modules or sys.modules['rclpy'] is None"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, f"{module} needs rclpy:\n{r.stderr[-2000:]}"
