@@ -460,3 +460,24 @@ def test_driver_over_a_socket_url():
     hit = want >= 0.02
     np.testing.assert_allclose(outs[-1].ranges[hit], want[hit], rtol=1e-6)
     assert drv.stats.dropped == 0
+
+
+class _NoiseDevice:
+    """A device at the wrong baud rate: line noise in reply to everything, and on its own."""
+
+    def __init__(self):
+        self.rng = np.random.default_rng(5)
+
+    def handle(self, data, now):
+        return self.rng.integers(0, 256, 3 * len(data), dtype=np.uint8).tobytes()
+
+    def tick(self, now):
+        return self.rng.integers(0, 256, 8, dtype=np.uint8).tobytes()
+
+
+def test_driver_reports_a_noisy_device_and_keeps_retrying(tmp_path):
+    with PtyDevice(_NoiseDevice(), link_path=str(tmp_path / "urg")):
+        drv, outs = _run_driver(None, tmp_path / "urg", lambda d, o: d.stats.connect_failures >= 2,
+                                probe_bauds=False, backoff_max=0.25)
+    assert not outs and not drv.stats.connected
+    assert "NotScip2Error" in drv.stats.last_error

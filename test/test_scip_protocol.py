@@ -413,3 +413,31 @@ def test_clock_filter_restarts_on_a_sensor_timer_reset():
     e = f.update(0, recv[100])
     assert f.resets == 1 and e <= recv[100]
     assert abs(e - recv[100]) < 0.001
+
+
+class _RecordingStop:
+    """A stop event whose wait() records the backoff instead of sleeping."""
+
+    def __init__(self, n):
+        self.waits, self.n = [], n
+
+    def is_set(self):
+        return len(self.waits) >= self.n
+
+    def wait(self, t):
+        self.waits.append(t)
+        return self.is_set()
+
+
+def test_reconnect_backoff_doubles_up_to_the_limit_and_the_error_is_kept():
+    from hlrf_driver.urg import UrgConfig, UrgDriver
+
+    def opener(url, baud, timeout):
+        raise OSError(2, f"could not open port {url}")
+
+    drv = UrgDriver(UrgConfig(port="/dev/does-not-exist", backoff_initial=0.25, backoff_max=3.0), opener=opener)
+    stop = _RecordingStop(8)
+    drv.run(stop, lambda s: None)  # returns: every failure is caught, none escapes
+    assert stop.waits == [0.25, 0.5, 1.0, 2.0, 3.0, 3.0, 3.0, 3.0]
+    assert drv.stats.connect_failures == 8 and not drv.stats.connected
+    assert "could not open port" in drv.stats.last_error
