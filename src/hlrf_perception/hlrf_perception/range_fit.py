@@ -32,14 +32,18 @@ from .fit_common import check_sweep, finish, split_input, tangent_basis
 from .plane_fit import pca_fit
 
 
-def _residuals_jacobian(n, c, xt):
+def _residuals_jacobian(n, c, x6):
     """Range residuals e (k,) and their Jacobian J (3, k) with respect to (a, b, c), for
-    n = normalise(n + a e1 + b e2), at a = b = 0. ``xt``: the points and the directions side by
-    side as one (3, 2k) array (one matrix product for both)."""
+    n = normalise(n + a e1 + b e2), at a = b = 0. ``x6``: the points (rows 0-2) and the
+    directions (rows 3-5) as one (6, k) array, projected on (n, e1, e2) in one matrix product."""
     e1, e2 = tangent_basis(n)
-    k = xt.shape[1] // 2
-    b = np.array([n, e1, e2]) @ xt
-    bp, bu = b[:, :k], b[:, k:]
+    k = x6.shape[1]
+    basis = np.zeros((6, 6))
+    basis[0, :3] = basis[3, 3:] = n
+    basis[1, :3] = basis[4, 3:] = e1
+    basis[2, :3] = basis[5, 3:] = e2
+    b = basis @ x6
+    bp, bu = b[:3], b[3:]
     inv = 1.0 / bu[0]
     e = bp[0] - c
     e *= inv
@@ -62,11 +66,10 @@ def _step(n, c, e1, e2, delta):
     return m / norm, (c + delta[2]) / norm
 
 
-def _away(n, c, xt):
+def _away(n, c, x6):
     """Orients (n, c) so that n points along the beams (n . u > 0): the denominators of e are then
     positive."""
-    k = xt.shape[1] // 2
-    if float(n @ xt[:, k:].sum(axis=1)) < 0.0:
+    if float(n @ x6[3:].sum(axis=1)) < 0.0:
         return -n, -c
     return n, c
 
@@ -80,11 +83,13 @@ def _start(p, start):
     return n / nn, float(start[1]) / nn, None
 
 
-def _stack(p, u):
-    xt = np.empty((3, 2 * p.shape[0]))
-    xt[:, : p.shape[0]] = p.T
-    xt[:, p.shape[0] :] = u.T
-    return xt
+def stack_beams(p, u):
+    """Points and beam directions as one (6, k) array: the layout the Gauss-Newton steps use
+    (select beams with np.compress(mask, x6, axis=1))."""
+    x6 = np.empty((6, p.shape[0]))
+    x6[:3] = p.T
+    x6[3:] = u.T
+    return x6
 
 
 def _normal_equations(e, jac):
@@ -119,24 +124,23 @@ def _converged(delta, c, tol):
     return abs(delta[0]) + abs(delta[1]) < tol and abs(delta[2]) < tol * max(1.0, abs(c))
 
 
-def range_ml_core(p, u, start=None, max_iterations: int = 20, tol: float = 1e-7):
-    """Gauss-Newton for the range-space least-squares plane. Returns (n, c, e, jac, e1, e2,
-    eigenvalues of the PCA start or None, J J^T) with n along the beams; ``start`` (normal, offset)
-    defaults to PCA on p. Stops once the step is below ``tol`` (rad, and m relative to c); the
-    iteration contracts by ~1e-4 per step on a plate sweep (5e-4 -> 5e-8 -> 7e-12 rad), so the
-    plane returned is ~1e-4 tol from the fixed point. e and J are those of the last
-    linearisation (one step before the returned plane)."""
-    xt = _stack(p, u)
-    n, c, evals = _start(p, start)
-    n, c = _away(n, c, xt)
-    for _ in range(max_iterations):
-        e, jac, e1, e2 = _residuals_jacobian(n, c, xt)
+def range_ml_core(x6, start, max_iterations: int = 20, tol: float = 1e-6):
+    """Gauss-Newton for the range-space least-squares plane on x6 (stack_beams) from ``start``
+    (unit normal, offset). Returns (n, c, e, jac, e1, e2, J J^T) with n along the beams.
+
+    Stops once the step is below ``tol`` (rad, and m relative to c). On a plate sweep from the
+    PCA plane the steps go 5e-4 -> 5e-8 -> 7e-12 rad, so the plane returned is far closer than
+    tol to the fixed point. e and J are those of the last linearisation (one step before the
+    returned plane)."""
+    n, c = _away(np.asarray(start[0], dtype=float), float(start[1]), x6)
+    for _ in range(max(1, max_iterations)):
+        e, jac, e1, e2 = _residuals_jacobian(n, c, x6)
         jtj, jte = _normal_equations(e, jac)
         delta = _solve3(jtj, -jte)
         n, c = _step(n, c, e1, e2, delta)
         if _converged(delta, c, tol):
             break
-    return n, c, e, jac, e1, e2, evals, jtj
+    return n, c, e, jac, e1, e2, jtj
 
 
 def _covariance(e, jac, e1, e2, dof_sub=3, jtj=None):
@@ -156,15 +160,15 @@ def _covariance(e, jac, e1, e2, dof_sub=3, jtj=None):
     return basis @ cab @ basis.T
 
 
-def range_ml_arrays(p, u, start, eigenvalues=None, max_iterations: int = 20, tol: float = 1e-7):
-    """range_ml on checked (k, 3) arrays from ``start`` (normal, offset): (normal, offset,
-    eigenvalues (passed through), 3x3 normal covariance). For callers that already hold the
-    points' PCA plane (msac's refit)."""
-    n, c, e, jac, e1, e2, _, jtj = range_ml_core(p, u, start, max_iterations, tol)
-    return n, c, eigenvalues, _covariance(e, jac, e1, e2, jtj=jtj)
+def range_ml_arrays(x6, start, max_iterations: int = 20, tol: float = 1e-6):
+    """range_ml on x6 (stack_beams of checked arrays) from ``start`` (normal, offset):
+    (normal, offset, 3x3 normal covariance). For callers that already hold a close plane
+    (msac's refit)."""
+    n, c, e, jac, e1, e2, jtj = range_ml_core(x6, start, max_iterations, tol)
+    return n, c, _covariance(e, jac, e1, e2, jtj=jtj)
 
 
-def range_ml_fit(data, start=None, max_iterations: int = 20, tol: float = 1e-7, viewpoint=None):
+def range_ml_fit(data, start=None, max_iterations: int = 20, tol: float = 1e-6, viewpoint=None):
     """The maximum-likelihood plane under Gaussian noise along each beam (see the module doc).
 
     ``data`` must be a Sweep (bare points raise BeamsRequiredError). ``start`` (normal, offset)
@@ -174,7 +178,8 @@ def range_ml_fit(data, start=None, max_iterations: int = 20, tol: float = 1e-7, 
     t0 = time.perf_counter()
     _, sweep, viewpoint = split_input(data, viewpoint)
     p, _, u = check_sweep(sweep, "range_ml")
-    n, c, e, jac, e1, e2, evals, jtj = range_ml_core(p, u, start, max_iterations, tol)
+    n0, c0, evals = _start(p, start)
+    n, c, e, jac, e1, e2, jtj = range_ml_core(stack_beams(p, u), (n0, c0), max_iterations, tol)
     cov = _covariance(e, jac, e1, e2, jtj=jtj)
     return finish(n, c, p, None, "range_ml", t0, viewpoint, eigenvalues=evals, normal_covariance=cov)
 
@@ -239,11 +244,10 @@ def minimax_fit(
     t0 = time.perf_counter()
     _, sweep, viewpoint = split_input(data, viewpoint)
     p, _, u = check_sweep(sweep, "minimax")
-    xt = _stack(p, u)
+    xt = stack_beams(p, u)
+    n, c, evals = _start(p, start)
     if start is None:
-        n, c, _, _, _, _, evals, _ = range_ml_core(p, u)
-    else:
-        n, c, evals = _start(p, start)
+        n, c, *_ = range_ml_core(xt, (n, c))
     n, c = _away(n, c, xt)
     bounds = [(-trust_angle, trust_angle), (-trust_angle, trust_angle), (-trust_offset, trust_offset), (0.0, None)]
     for _ in range(max(1, iterations)):

@@ -122,21 +122,26 @@ def msac_fit(
     max_iterations: int = 2000,
     eval_points: int = 256,
     local_iterations: int = 4,
+    lo_scale: float = 2.0,
     refit: str = "auto",
     seed=None,
     rng: np.random.Generator | None = None,
     viewpoint=None,
 ):
     """MSAC: planes through 3 random points, drawn and scored ``batch`` at a time; each scored by
-    the truncated quadratic sum(min(r^2, t^2)) on a fixed random subset of ``eval_points`` points;
+    the truncated quadratic sum(min(r^2, t^2)) on a fixed, evenly strided subset of about
+    ``eval_points`` points;
     the number of hypotheses adapts to the best inlier ratio w seen so far
-    (N = log(1 - P) / log(1 - w^3), at most ``max_iterations``); then local optimisation: a
-    least-squares refit on the inliers of all points and a new inlier set, repeated until the set
-    stops changing (at most ``local_iterations`` times).
+    (N = log(1 - P) / log(1 - w^3), at most ``max_iterations``); the PCA plane of all points is
+    scored first, for free (it is computed anyway for the degeneracy checks). Then local
+    optimisation: a least-squares refit on the inliers of all points (the first within
+    ``lo_scale`` t of the winner, then within t) and a new inlier set, repeated until the set
+    stops changing (at most ``local_iterations`` refits).
 
-    ``refit``: "pca" (orthogonal least squares on the inliers), "range_ml" (then the range-space
-    ML plane on the final inliers; needs a Sweep) or "auto" (default: range_ml for a Sweep, pca
-    for bare points). ``threshold`` t defaults to 2 sigma.
+    ``refit``: "pca" (orthogonal least squares), "range_ml" (then the range-space ML plane on
+    the PCA-stable inlier set: Gauss-Newton from its PCA plane, one step per round while the set
+    changes; needs a Sweep) or "auto" (default: range_ml for a Sweep, pca for bare points).
+    ``threshold`` t defaults to 2 sigma.
     """
     t0 = time.perf_counter()
     points, sweep, viewpoint = split_input(data, viewpoint)
@@ -151,9 +156,11 @@ def msac_fit(
     first = pca_fit(p)
     thr = 2.0 * sigma if threshold is None else float(threshold)
     t2 = thr * thr
-    g = make_rng(seed, rng)
+    g = None  # made on the first draw: a clean sweep needs none (seeding costs ~30 us)
     n_all = p.shape[0]
-    sub = p if n_all <= eval_points else p[g.integers(0, n_all, size=eval_points)]
+    # Hypotheses are scored on every (n // eval_points)-th point: spread over all scans and
+    # beams of a sweep, and the same subset for every hypothesis.
+    sub = p if n_all <= eval_points else p[:: n_all // eval_points]
     sub_t = np.ascontiguousarray(sub.T)
     log1p = math.log(1.0 - probability)
 
@@ -177,6 +184,8 @@ def msac_fit(
     need = needed(float(np.count_nonzero(r[0] < t2)) / sub.shape[0])
     drawn = 0
     while drawn < need:
+        if g is None:
+            g = make_rng(seed, rng)
         normals, offsets = sample_planes(p, g, batch)
         drawn += batch
         if not len(normals):
@@ -186,35 +195,44 @@ def msac_fit(
         if sc[k] < best_score:
             best_score, best_n, best_d = float(sc[k]), normals[k], float(offsets[k])
             need = needed(float(np.count_nonzero(r[k] < t2)) / sub.shape[0])
-    # Local optimisation: least-squares (PCA) refits on the inliers of all points until the set
-    # stops changing, then (refit "range_ml") the range-space ML plane on that set, started from
-    # its PCA plane, and its own inlier set.
-    inl = np.abs(p @ best_n - best_d) < thr
+    # Local optimisation: least-squares (PCA) refits on the inliers of all points and a new
+    # inlier set, until the set stops changing (at most local_iterations refits); then (use_ml)
+    # Gauss-Newton steps of the range-space ML plane on that set from its PCA plane, one per
+    # round, while the inlier set keeps changing. One step takes PCA's error (~5e-4 rad, its
+    # bias) to ~1e-7 rad (second order), so a stable set ends it.
+    # The first set is taken in a band lo_scale times wider: a 3-point plane is tilted by up to
+    # a degree, which would cut off the far ends of the plate; the refit on the wide set is then
+    # close enough that the set at the threshold is usually final at once (Chum et al.'s LO
+    # with a shrinking threshold).
+    inl = np.abs(p @ best_n - best_d) < lo_scale * thr
     # PCA on all points already is the least-squares fit of an all-inlier set.
     est = first if (best_n is first.normal and inl.all()) else pca_fit(select(p, inl))
+    converged = False
     for _ in range(max(1, local_iterations) - 1):
         new = np.abs(p @ est.normal - est.offset) < thr
         if np.array_equal(new, inl):
+            converged = True
             break
         inl = new
         est = pca_fit(select(p, inl))
+    n, c, cov = est.normal, est.offset, est.normal_covariance
     if use_ml:
-        from .range_fit import range_ml_arrays
+        from .range_fit import range_ml_arrays, stack_beams
 
-        for _ in range(2):
-            n, c, evals, cov = range_ml_arrays(select(p, inl), select(u, inl), (est.normal, est.offset), est.eigenvalues)
+        x6 = stack_beams(p, u)
+        for _ in range(max(1, local_iterations)):
+            sub = x6 if inl.all() else np.compress(inl, x6, axis=1)
+            n, c, cov = range_ml_arrays(sub, (n, c), max_iterations=1)
             new = np.abs(p @ n - c) < thr
-            if np.array_equal(new, inl):
+            converged = np.array_equal(new, inl)
+            if converged:
                 break
             inl = new
-            est = pca_fit(select(p, inl))
-        return finish(n, c, p, inl, "msac", t0, viewpoint, eigenvalues=evals, normal_covariance=cov)
-    inl = np.abs(p @ est.normal - est.offset) < thr
-    if est.num_points != np.count_nonzero(inl):
-        # Not converged within local_iterations: report the last fit with its own inliers'
-        # spread (the eigenvalues and covariance are recomputed in finish).
-        return finish(est.normal, est.offset, p, inl, "msac", t0, viewpoint)
-    return finish(
-        est.normal, est.offset, p, inl, "msac", t0, viewpoint,
-        eigenvalues=est.eigenvalues, normal_covariance=est.normal_covariance,
-    )
+    elif not converged:
+        inl = np.abs(p @ n - c) < thr
+        converged = est.num_points == np.count_nonzero(inl)
+    if not converged:
+        # The last plane with the spread of its own inliers (recomputed in finish).
+        return finish(n, c, p, inl, "msac", t0, viewpoint)
+    evals = est.eigenvalues if est.num_points == np.count_nonzero(inl) else None
+    return finish(n, c, p, inl, "msac", t0, viewpoint, eigenvalues=evals, normal_covariance=cov)
