@@ -4,7 +4,7 @@ SHELL := /bin/bash
 RUN := scripts/run.sh
 PYTEST_ARGS ?=
 
-.PHONY: setup test demo bench lock clean
+.PHONY: setup test demo bench bench-deps lock clean
 
 setup:
 	@bash scripts/setup.sh
@@ -15,8 +15,16 @@ test: setup
 demo: setup
 	@$(RUN) python -m hlrf_bringup.demo $(DEMO_ARGS)
 
-bench: setup
+bench: setup bench-deps
 	@$(RUN) python bench/run_all.py $(BENCH)
+
+# Benchmark-only peers (Open3D, pyransac3d) into .venv/bench, constrained by the lock so that
+# nothing in the project venv changes; skipped when requirements-bench.txt is unchanged.
+BENCH_PREFIX := .venv/bench
+bench-deps: setup
+	@cmp -s requirements-bench.txt $(BENCH_PREFIX)/requirements-bench.txt || { \
+	  $(RUN) python -m pip install --quiet --disable-pip-version-check --prefix $(BENCH_PREFIX) \
+	    -c requirements.lock -r requirements-bench.txt && cp requirements-bench.txt $(BENCH_PREFIX)/; }
 
 # Regenerate requirements.lock from requirements.in in a throwaway venv.
 lock:
