@@ -26,6 +26,15 @@ def executable(package: str, name: str) -> str:
     return str(path)
 
 
+def _die_with_parent():
+    """Runs in the child before exec: SIGTERM it when the test process dies, so a pytest run
+    that is killed (timeout, Ctrl-C twice) leaves no node behind on its ROS domain."""
+    import ctypes
+
+    libc = ctypes.CDLL("libc.so.6", use_errno=True)
+    libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
 class NodeProcess:
     """One child process in its own process group, with its output in a log file."""
 
@@ -35,7 +44,7 @@ class NodeProcess:
         self._log = open(self.log_path, "wb")
         self.proc = subprocess.Popen(
             self.argv, stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            env=env, start_new_session=True,
+            env=env, start_new_session=True, preexec_fn=_die_with_parent,
         )
 
     @property

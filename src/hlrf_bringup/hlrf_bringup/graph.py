@@ -6,6 +6,8 @@ node dies the others are stopped too and the exit code says so.
 
     bringup                     # the simulator graph (sim_node in topic mode, plane_detector, alignment_server)
     bringup --graph hardware    # urg_node, wrist_node, plane_detector, alignment_server on the real cell
+    bringup --graph serial-sim  # the real drivers (urg_node, wrist_node) against the sim's emulated
+                                # SCIP 2.0 sensor and Dynamixel servo on pseudo-terminals
     bringup --params my.yaml    # your parameter file instead of the package's
 """
 
@@ -25,7 +27,7 @@ from pathlib import Path
 class NodeSpec:
     package: str
     executable: str
-    extra_args: tuple = ()
+    ros_args: tuple = ()  # e.g. ("-p", "serial_port:=/dev/pts/3"), for this node only
 
 
 GRAPHS = {
@@ -33,6 +35,7 @@ GRAPHS = {
             NodeSpec("hlrf_alignment", "alignment_server")),
     "hardware": (NodeSpec("hlrf_driver", "urg_node"), NodeSpec("hlrf_driver", "wrist_node"),
                  NodeSpec("hlrf_perception", "plane_detector"), NodeSpec("hlrf_alignment", "alignment_server")),
+    "serial-sim": (),  # built by start_serial_sim(): the device paths are known only at run time
 }
 
 
@@ -59,11 +62,21 @@ def executable_path(package: str, exe: str) -> Path:
     return path
 
 
-class Graph:
-    """The running processes of one graph."""
+def _die_with_parent():
+    """In the child before exec: SIGTERM it if bringup itself dies (even by SIGKILL), so no
+    node outlives the graph that started it."""
+    import ctypes
 
-    def __init__(self, specs, params_file: Path | None, extra_ros_args=(), log=sys.stderr, env=None, output=None):
-        """``output``: a file the nodes' stdout and stderr go to (default: this process's)."""
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+class Graph:
+    """The running processes of one graph; launch() adds nodes, stop() stops them all."""
+
+    def __init__(self, specs=(), params_file: Path | None = None, extra_ros_args=(), log=sys.stderr, env=None,
+                 output=None):
+        """``extra_ros_args`` go to every node; ``output``: a file for the nodes' stdout and
+        stderr (default: this process's)."""
         self.specs = list(specs)
         self.params_file = params_file
         self.extra_ros_args = list(extra_ros_args)
@@ -73,13 +86,17 @@ class Graph:
         self.procs: list[tuple[NodeSpec, subprocess.Popen]] = []
 
     def start(self) -> None:
-        for spec in self.specs:
-            argv = [str(executable_path(spec.package, spec.executable)), *spec.extra_args, "--ros-args"]
+        self.launch(self.specs)
+
+    def launch(self, specs) -> None:
+        for spec in specs:
+            argv = [str(executable_path(spec.package, spec.executable)), "--ros-args"]
             if self.params_file is not None:
                 argv += ["--params-file", str(self.params_file)]
-            argv += self.extra_ros_args
+            argv += self.extra_ros_args + list(spec.ros_args)
             out = {} if self.output is None else {"stdout": self.output, "stderr": subprocess.STDOUT}
-            proc = subprocess.Popen(argv, start_new_session=True, env=self.env, stdin=subprocess.DEVNULL, **out)
+            proc = subprocess.Popen(argv, start_new_session=True, env=self.env, stdin=subprocess.DEVNULL,
+                                    preexec_fn=_die_with_parent, **out)
             self.procs.append((spec, proc))
             print(f"[bringup] started {spec.package}/{spec.executable} (pid {proc.pid})", file=self.log, flush=True)
 
@@ -114,6 +131,27 @@ class Graph:
         return False
 
 
+def start_serial_sim(graph: Graph, device_file: Path, timeout: float = 30.0) -> dict:
+    """sim_node in serial mode, then the real drivers on the pty paths it writes to device_file."""
+    import json
+
+    device_file.unlink(missing_ok=True)
+    graph.launch([NodeSpec("hlrf_sim", "sim_node", ("-p", "mode:=serial", "-p", f"device_file:={device_file}"))])
+    deadline = time.monotonic() + timeout
+    while not device_file.exists():
+        if graph.dead() or time.monotonic() > deadline:
+            raise RuntimeError(f"sim_node did not write {device_file} within {timeout:.0f} s")
+        time.sleep(0.05)
+    paths = json.loads(device_file.read_text())
+    graph.launch([
+        NodeSpec("hlrf_driver", "urg_node", ("-p", f"serial_port:={paths['lrf']}")),
+        NodeSpec("hlrf_driver", "wrist_node", ("-p", f"port:={paths['wrist']}")),
+        NodeSpec("hlrf_perception", "plane_detector"),
+        NodeSpec("hlrf_alignment", "alignment_server"),
+    ])
+    return paths
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="bringup", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--graph", choices=sorted(GRAPHS), default="sim", help="which graph to start (default: sim)")
@@ -130,9 +168,15 @@ def main(argv=None) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     graph = Graph(GRAPHS[args.graph], params, ros_args)
-    graph.start()
     code = 0
     try:
+        if args.graph == "serial-sim":
+            import tempfile
+
+            paths = start_serial_sim(graph, Path(tempfile.mkdtemp(prefix="hlrf-")) / "devices.json")
+            print(f"[bringup] emulated LRF on {paths['lrf']}, wrist servo on {paths['wrist']}", file=sys.stderr, flush=True)
+        else:
+            graph.start()
         while stop["sig"] is None:
             dead = graph.dead()
             if dead:

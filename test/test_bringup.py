@@ -1,0 +1,76 @@
+"""bringup starts whole graphs as separate processes and stops them all; the serial-sim graph
+runs the real drivers against the emulated SCIP sensor and Dynamixel servo."""
+
+import math
+import signal
+import threading
+import time
+
+import pytest
+
+pytestmark = pytest.mark.graph
+
+
+def detect(ros, step_deg, timeout=90.0):
+    from rclpy.action import ActionClient
+
+    from hlrf_interfaces.action import DetectPlane
+
+    client = ActionClient(ros.node, DetectPlane, "detect_plane")
+    assert client.wait_for_server(timeout_sec=30.0)
+    goal = DetectPlane.Goal()
+    goal.wrist_step = math.radians(step_deg)
+    done = threading.Event()
+    fut = client.send_goal_async(goal)
+    fut.add_done_callback(lambda _f: done.set())
+    assert done.wait(20.0) and fut.result().accepted
+    done.clear()
+    res = fut.result().get_result_async()
+    res.add_done_callback(lambda _f: done.set())
+    assert done.wait(timeout), "no /detect_plane result"
+    return res.result().result
+
+
+def test_sim_graph_starts_and_stops_cleanly(procs, ros):
+    b = procs.node("hlrf_bringup", "bringup")
+    ros.wait_for_nodes({"sim_node", "plane_detector", "alignment_server"}, timeout=40.0, procs=procs)
+    res = detect(ros, 150.0)
+    assert res.success, res.message
+    b.proc.send_signal(signal.SIGINT)
+    assert b.proc.wait(30) == 0, b.output()
+    out = b.output()
+    for exe in ("sim_node", "plane_detector", "alignment_server"):
+        assert f"{exe} exited with 0" in out, out
+    ros.wait_for(lambda: not ({"sim_node", "plane_detector", "alignment_server"} & ros.node_names()), 20.0,
+                 "the nodes to leave the graph")
+
+
+def test_serial_sim_graph_detects_through_the_real_drivers(procs, ros):
+    from sensor_msgs.msg import LaserScan
+
+    b = procs.node("hlrf_bringup", "bringup", "--graph", "serial-sim")
+    ros.wait_for_nodes({"sim_node", "urg_node", "wrist_node", "plane_detector", "alignment_server"},
+                       timeout=40.0, procs=procs)
+    scans = []
+    ros.node.create_subscription(LaserScan, "scan", scans.append, 10)
+    ros.wait_for(lambda: scans, 20.0, "/scan from urg_node")
+    assert len(scans[-1].ranges) == 682  # steps 44..725 of the emulated UBG-04LX-F01
+    res = detect(ros, 60.0)
+    assert res.success, res.message + b.output()
+    assert res.plane.num_points == 6 * 114
+    assert abs(math.degrees(res.plane.plane_angle) - 10.0) < 0.3  # serial-sim.yaml: a 10 deg plate
+
+
+def test_a_dying_node_stops_the_graph(procs, ros, tmp_path):
+    bad = tmp_path / "bad.yaml"
+    # A sim_node that cannot start (unknown mode) must bring the whole graph down with code 1.
+    bad.write_text("sim_node:\n  ros__parameters:\n    mode: nonsense\n")
+    b = procs.node("hlrf_bringup", "bringup", "--params", str(bad))
+    assert b.proc.wait(60) == 1, b.output()
+    assert "sim_node exited with" in b.output() and "stopping the graph" in b.output()
+
+
+def test_bringup_rejects_a_missing_params_file(procs):
+    b = procs.node("hlrf_bringup", "bringup", "--params", "/nonexistent.yaml")
+    assert b.proc.wait(30) == 2
+    assert "does not exist" in b.output()
