@@ -126,9 +126,14 @@ def test_move_wrist_moves_joint_states_report_it_and_limits_and_cancel_work(proc
     # the scans now see the plate from wrist angle 1.2
     assert_scan_matches(fresh_scan(ros, scans), tilt, 0.8, 1.2)
 
-    for bad in (-0.3, math.radians(301), math.nan):
+    # Out-of-limit goals are refused with a reason, as wrist_node does: accepted, then aborted at
+    # once (a goal response cannot carry a reason, a result can); the wrist does not move.
+    for bad, why in ((-0.3, "lower"), (math.radians(301), "upper"), (math.nan, "finite")):
         h = wait_future(ros, client.send_goal_async(MoveWrist.Goal(position=bad)), 10, "goal response")
-        assert not h.accepted, f"goal {bad} accepted"
+        res = wait_future(ros, h.get_result_async(), 10, "refusal")
+        assert res.status == GoalStatus.STATUS_ABORTED and not res.result.success, f"goal {bad} not refused"
+        assert why in res.result.message, res.result.message
+        assert res.result.position == pytest.approx(1.2, abs=1e-9)
 
     handle = wait_future(ros, client.send_goal_async(MoveWrist.Goal(position=5.0)), 10, "goal response")
     assert handle.accepted

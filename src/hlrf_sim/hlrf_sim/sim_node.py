@@ -237,26 +237,24 @@ class SimNode(Node):
             self.get_logger().error(f"plane publish failed: {e!r}")
 
     def _on_goal(self, goal):
-        p = goal.position
-        try:
-            self.sim.wrist.check_target(float(p))
-        except WristLimitError as e:
-            self.get_logger().warn(f"MoveWrist goal rejected: {e}")
-            return GoalResponse.REJECT
+        # Out-of-limit goals are accepted and aborted in _execute_move with the reason, as
+        # wrist_node does: a goal response cannot carry one.
         return GoalResponse.ACCEPT
 
     def _execute_move(self, goal_handle):
         result = MoveWrist.Result()
         target = float(goal_handle.request.position)
-        with self._goal_lock:
-            self._goal_gen += 1
-            gen = self._goal_gen
         wrist = self.sim.wrist
         try:
+            wrist.check_target(target)  # a refused goal does not preempt the running one
+            with self._goal_lock:
+                self._goal_gen += 1
+                gen = self._goal_gen
             wrist.command(target, self.now())
         except WristLimitError as e:
+            self.get_logger().warn(f"MoveWrist goal refused: {e}")
             goal_handle.abort()
-            result.position, result.success, result.message = wrist.state(self.now()).position, False, str(e)
+            result.position, result.success, result.message = wrist.state(self.now()).position, False, f"rejected: {e}"
             return result
         feedback = MoveWrist.Feedback()
         while True:
