@@ -46,7 +46,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import signal
 import sys
 import threading
@@ -745,13 +744,6 @@ class DynamixelEmulator:
 
 # --- standalone runner -------------------------------------------------------------------------
 
-def _write_atomic(path: str, text: str) -> None:
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(
         prog="python -m hlrf_sim.dynamixel_emulator",
@@ -776,7 +768,7 @@ def main(argv=None) -> int:
                    help="fault: stop answering right after the N-th goal position write")
     args = p.parse_args(argv)
 
-    from hlrf_sim.pty_device import PtyDevice
+    from hlrf_sim.pty_device import PtyDevice, write_atomic
 
     emu = DynamixelEmulator(dxl_id=args.id, model_number=args.model_number, zero_offset=args.zero_offset,
                             max_velocity=args.max_velocity, max_acceleration=args.max_acceleration,
@@ -798,8 +790,8 @@ def main(argv=None) -> int:
     dev = PtyDevice(emu, link_path=args.link, tick_interval=0.01)
     dev.start()
     if args.status_file:
-        _write_atomic(args.status_file, json.dumps(emu.snapshot()))
-    _write_atomic(args.device_file, dev.path + "\n")
+        write_atomic(args.status_file, json.dumps(emu.snapshot()))
+    write_atomic(args.device_file, dev.path + "\n")
     log(f"serving id {args.id} model {args.model_number} on {dev.path}")
     last, last_torque, last_muted, muted_once = None, None, None, False
     try:
@@ -817,13 +809,13 @@ def main(argv=None) -> int:
                 last_muted = snap["muted"]
             key = {k: v for k, v in snap.items() if k not in ("velocity",)}
             if args.status_file and key != last:
-                _write_atomic(args.status_file, json.dumps(snap))
+                write_atomic(args.status_file, json.dumps(snap))
                 last = key
     finally:
         dev.close()
         snap = emu.snapshot()
         if args.status_file:
-            _write_atomic(args.status_file, json.dumps(snap))
+            write_atomic(args.status_file, json.dumps(snap))
         log(f"exit: torque {'on' if snap['torque_enabled'] else 'off'}, position {snap['position']:.4f} rad, "
             f"{snap['packets']} packets, {snap['crc_errors']} CRC errors")
     return 0

@@ -75,6 +75,15 @@ log = logging.getLogger(__name__)
 __all__ = ["PtyDevice"]
 
 
+
+def write_atomic(path, text: str) -> None:
+    """Writes ``text`` to ``path`` so that a reader sees the old file or the new one, never a
+    partial one (the device files and status files that tests and drivers poll)."""
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
 class PtyDevice:
     """A pseudo-terminal that answers like a serial device; see the module docstring."""
 

@@ -45,7 +45,6 @@ from __future__ import annotations
 import argparse
 import collections
 import math
-import os
 import signal
 import sys
 import threading
@@ -536,13 +535,6 @@ class ScipEmulator:
 # Runner
 
 
-def _write_atomic(path: str, text: str) -> None:
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="Serve an emulated UBG-04LX-F01 (SCIP 2.0) on a pseudo-terminal.")
     ap.add_argument("--device-file", help="write the pty slave path here (rewritten on every re-plug)")
@@ -563,7 +555,7 @@ def main(argv=None) -> int:
 
     from hlrf_perception.geometry import PlaneModel
 
-    from hlrf_sim.pty_device import PtyDevice
+    from hlrf_sim.pty_device import PtyDevice, write_atomic
 
     pp = dict(UBG_PP, SCAN=str(a.scan_rpm))
     source = plate_scan_source(PlaneModel.paper(math.radians(a.tilt), a.distance),
@@ -579,7 +571,7 @@ def main(argv=None) -> int:
         print(f"scip_emulator: serving {dev.path or '(unplugged)'} generation {dev.generation}"
               + (f" link {a.link}" if a.link else ""), flush=True)
         if a.device_file:
-            _write_atomic(a.device_file, (dev.path or "") + "\n")
+            write_atomic(a.device_file, (dev.path or "") + "\n")
 
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

@@ -8,7 +8,6 @@ from __future__ import annotations
 import array
 import json
 import math
-import os
 import sys
 import threading
 import time
@@ -308,10 +307,9 @@ class SimNode(Node):
         self._devices, paths = open_devices(self.sim)
         text = json.dumps(paths)
         if self.device_file:
-            tmp = self.device_file + ".tmp"
-            with open(tmp, "w") as f:
-                f.write(text + "\n")
-            os.replace(tmp, self.device_file)
+            from .pty_device import write_atomic
+
+            write_atomic(self.device_file, text + "\n")
         self.get_logger().info(f"sim_node (serial): lrf on {paths['lrf']}, wrist on {paths['wrist']}"
                                + (f" (written to {self.device_file})" if self.device_file else ""))
 
