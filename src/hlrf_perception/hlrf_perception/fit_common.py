@@ -51,22 +51,23 @@ def split_input(data, viewpoint=None):
     return np.asarray(data, dtype=float), None, viewpoint
 
 
-def check_sweep(sweep: Sweep | None, method: str):
+def check_sweep(sweep: Sweep | None, method: str, points_checked: bool = False):
     """(points, origins, directions) of a sweep as float arrays, checked; raises
-    BeamsRequiredError without a sweep and the typed geometry errors for bad arrays."""
+    BeamsRequiredError without a sweep and the typed geometry errors for bad arrays
+    (``points_checked``: the caller already ran check_points on the points)."""
     if sweep is None:
         raise BeamsRequiredError(
             f"method {method!r} fits in range space and needs each point's beam: pass a Sweep "
             "(points, origins, directions, ranges), not bare points"
         )
-    p = check_points(sweep.points)
+    p = np.asarray(sweep.points, dtype=float) if points_checked else check_points(sweep.points)
     o = np.asarray(sweep.origins, dtype=float)
     u = np.asarray(sweep.directions, dtype=float)
     if o.shape != p.shape or u.shape != p.shape:
         raise InsufficientPointsError(
             f"sweep origins {o.shape} and directions {u.shape} must match its points {p.shape}"
         )
-    if not (np.isfinite(o).all() and np.isfinite(u).all()):
+    if not (np.isfinite(o.sum()) and np.isfinite(u.sum())):
         raise NonFiniteInputError("sweep origins or directions contain NaN or inf")
     return p, o, u
 
@@ -124,22 +125,28 @@ def finish(
     viewpoint=None,
     eigenvalues=None,
     normal_covariance=None,
+    residuals=None,
 ) -> PlaneEstimate:
     """The PlaneEstimate of the plane ``normal . x = offset`` fitted to ``points[inliers]``.
 
     The normal is turned toward ``viewpoint`` (default the frame origin); ``point`` is the mean of
     the inliers projected onto the plane (so that normal . point = offset); ``rms_residual`` is the
     rms orthogonal distance of the inliers; ``eigenvalues`` default to those of the inliers'
-    covariance."""
+    covariance. ``residuals``: p . normal - offset of all points, if the caller has them."""
     n = np.asarray(normal, dtype=float)
     n = n / np.linalg.norm(n)
     d = float(offset)
     pin = select(points, inliers)
     mean = mean_point(pin)
     vp = np.zeros(3) if viewpoint is None else np.asarray(viewpoint, dtype=float)
+    if residuals is not None and len(residuals) == len(points):
+        res = select(np.asarray(residuals, dtype=float), inliers)
+        nn = float(np.linalg.norm(normal))
+        res = res / nn if nn != 1.0 else res
+    else:
+        res = pin @ n - d
     if float(n @ (vp - mean)) < 0.0:
-        n, d = -n, -d
-    res = pin @ n - d
+        n, d, res = -n, -d, -res
     point = mean - (float(mean @ n) - d) * n
     if eigenvalues is None:
         eigenvalues = spectrum(pin)

@@ -10,9 +10,11 @@ reference point (the median of the points).
 Level 0 votes with a random subset of the points over the whole hemisphere (alpha, beta in
 (-90, 90) deg) at ``coarse_step``; each further level votes with more points over a window of
 +-``window`` previous cells around the peak at a step ``refine`` times finer, down to
-``final_step``. Each point votes for every (alpha, beta) cell of the level with a triangular
-kernel in d (np.bincount; see _vote), so the peak is defined below the d bin width. Loops run
-over the levels only.
+``final_step`` (the last two levels 2x apart, as the last one votes with every point). Each
+point votes for every (alpha, beta) cell of the level with the Epanechnikov kernel in d: on the
+coarse levels into d bins (np.bincount, _vote); on the fine levels, where a grid step moves the
+points by less than a bin, with each cell's best d in closed form (_score_fine), so the peak
+keeps sharpening down to the final step. Loops run over the levels only.
 
 With ``refit`` (default), the points within ``threshold`` of the peak plane get a least-squares
 (PCA) refit, as Hough-then-fit pipelines do; ``refit=False`` returns the accumulator peak itself
@@ -40,60 +42,76 @@ def _normals(r0, alpha, beta):
     return local @ r0.T
 
 
-SUBBINS = 4  # fine d bins per vote width when the votes are binned (see _vote)
+SUBBINS = 4  # histogram bins per kernel half-width on the coarse levels (see _vote)
 
 
-def _vote(normals, qt, width, d_center, half_bins, exact):
-    """Votes of the points qt (3, k) (float32, relative to the reference point) for the planes
-    n . q = d, for each normal and d in d_center +- half_bins * width. Returns the accumulator
-    (len(normals), M) and the d of each of its M columns.
+def _vote(normals, qt, width, d_center, half_bins):
+    """The coarse levels' vote: the (alpha, beta, d) accumulator for the points qt (3, k)
+    (float32, relative to the reference point), for each normal and d in
+    d_center +- half_bins * width. Returns the accumulator (len(normals), M) and the d of each of
+    its M columns.
 
     Each point votes with the Epanechnikov kernel 1 - t^2 (t = (n . q - d) / width, |t| < 1):
-    a soft vote whose sum over the points, sum(1 - t_i^2) = k_in (1 - mean t^2), peaks where
-    the inliers' squared distances are smallest, so the peak keeps narrowing as the grid gets
-    finer (a triangular or box vote leaves plateaus once a grid step moves the points by less
-    than a bin: the score then ignores how they spread).
-
-    ``exact``: each point adds 1 - f^2 and 1 - (1 - f)^2 to the two bin centres around it
-    (two weighted np.bincount), needed once a grid step moves the points by less than a bin.
-    Otherwise the votes are an unweighted histogram on bins of width / SUBBINS (one
-    np.bincount, ~3x cheaper), smoothed along d by the kernel sampled at those bins.
-    Votes beyond the window are clipped into the edge bins, which are zeroed.
+    a soft vote whose sum over the points, sum(1 - t_i^2), is highest where the inliers'
+    squared distances are smallest (a box or triangular vote leaves plateaus). It is computed as
+    an unweighted histogram on bins of width / SUBBINS (one np.bincount, the hot spot)
+    smoothed along d by the kernel sampled at those bins. Votes beyond the window are clipped
+    into the edge bins, which are zeroed.
 
     float32 on purpose: it halves the memory traffic of this, the hot loop, and its 1e-7
     relative error is far below a bin (>= the inlier threshold / SUBBINS)."""
-    s = 1 if exact else SUBBINS
+    from scipy.ndimage import convolve1d
+
+    s = SUBBINS
     m = (2 * half_bins + 1) * s
     g = normals.shape[0]
     x = normals.astype(np.float32) @ qt
     x *= np.float32(s / width)
     x += np.float32(half_bins * s - d_center * s / width)
     # Clipped first, so that truncation is the floor and every index is in range.
-    np.clip(x, 0.0, m - 1.5 if exact else m - 0.5, out=x)
+    np.clip(x, 0.0, m - 0.5, out=x)
     idx = x.astype(np.int32)
-    rows = (np.arange(g, dtype=np.int32) * m)[:, None]
-    if exact:
-        np.subtract(x, np.floor(x), out=x)  # f, the distance above the lower bin centre
-        idx += rows
-        flat = idx.ravel()
-        f = x.ravel()
-        f2 = f * f
-        lower = np.bincount(flat, weights=1.0 - f2, minlength=g * m)
-        upper = np.bincount(flat, weights=2.0 * f - f2, minlength=g * m)
-        lower[1:] += upper[:-1]
-        acc = lower.reshape(g, m)
-        d = d_center + (np.arange(m) - half_bins) * width
-    else:
-        from scipy.ndimage import convolve1d
-
-        idx += rows
-        hist = np.bincount(idx.ravel(), minlength=g * m).reshape(g, m).astype(np.float64)
-        t = (np.arange(-s + 1, s) / s).astype(np.float64)
-        acc = convolve1d(hist, 1.0 - t * t, axis=1, mode="constant")
-        d = d_center + ((np.arange(m) + 0.5) / s - half_bins) * width
+    idx += (np.arange(g, dtype=np.int32) * m)[:, None]
+    hist = np.bincount(idx.ravel(), minlength=g * m).reshape(g, m).astype(np.float64)
+    t = (np.arange(-s + 1, s) / s).astype(np.float64)
+    acc = convolve1d(hist, 1.0 - t * t, axis=1, mode="constant")
     acc[:, :s] = 0.0
-    acc[:, -2 * s :] = 0.0
+    acc[:, -s:] = 0.0
+    d = d_center + ((np.arange(m) + 0.5) / s - half_bins) * width
     return acc, d
+
+
+def _score_fine(normals, qt, width, d_center):
+    """The fine levels' vote: for each normal, the Epanechnikov score of the points qt (3, k)
+    (float64) at its best d, found by one mean-shift step from d_center: d = the mean of n . q over
+    the points within +-width of d_center, score = sum((1 - ((n . q - d) / width)^2)+). The same
+    kernel as _vote, with the d axis of the accumulator maximised in closed form instead of on
+    bins: once a grid step moves the points by far less than a bin, a binned d would trade the
+    spread of the points against their distance from the nearest bin centre and bias the
+    normal. Returns (scores (g,), d (g,))."""
+    x = normals @ qt
+    x -= d_center
+    inside = np.abs(x) < width
+    cnt = np.maximum(inside.sum(axis=1), 1)
+    shift = np.where(inside, x, 0.0).sum(axis=1) / cnt
+    x -= shift[:, None]
+    x *= 1.0 / width
+    np.square(x, out=x)
+    np.subtract(1.0, x, out=x)
+    np.maximum(x, 0.0, out=x)
+    return x.sum(axis=1), d_center + shift
+
+
+def _schedule(coarse_step, final_step, refine):
+    """The grid steps, coarse to fine: each ``refine`` times finer than the last, ending at
+    ``final_step``; the last ratio is kept at 2 (the level before the last takes up the rest),
+    as the last level is the one that votes with every point."""
+    steps = [coarse_step]
+    while steps[-1] > final_step * (1.0 + 1e-9):
+        steps.append(max(steps[-1] / refine, final_step))
+    if len(steps) >= 3 and steps[-2] > 2.0 * final_step and steps[-3] > 2.0 * final_step:
+        steps[-2] = 2.0 * final_step
+    return steps
 
 
 def hough_fit(
@@ -137,12 +155,14 @@ def hough_fit(
     radius = float(np.percentile(np.sqrt(np.einsum("ij,ij->i", q, q)), 95))
     n_all = p.shape[0]
 
-    q32 = np.ascontiguousarray(q.T, dtype=np.float32)
+    q64 = np.ascontiguousarray(q.T)
+    q32 = q64.astype(np.float32)
 
-    def subset(k):
+    def subset(k, exact=False):
+        qq = q64 if exact else q32
         if k >= n_all:
-            return q32
-        return np.ascontiguousarray(q32[:, g.choice(n_all, size=k, replace=False)])
+            return qq
+        return np.ascontiguousarray(qq[:, g.choice(n_all, size=k, replace=False)])
 
     # Level 0: the hemisphere.
     step = coarse_step
@@ -152,14 +172,13 @@ def hough_fit(
     qmax = float(np.sqrt(np.einsum("ij,ij->i", q, q)).max())
     half = int(math.ceil(qmax / width)) + 3
     normals = _normals(r0, grid, grid)
-    acc, dvals = _vote(normals, subset(coarse_points), width, 0.0, half, radius * step < width / SUBBINS)
+    acc, dvals = _vote(normals, subset(coarse_points), width, 0.0, half)
     gi, di = np.unravel_index(int(np.argmax(acc)), acc.shape)
     a0, b0 = grid[gi // cells], grid[gi % cells]
     d0 = float(dvals[di])
     # Finer levels: a window around the peak.
-    while step > final_step * (1.0 + 1e-9):
-        new = max(step / refine, final_step)
-        k = int(math.ceil(window * step / new))
+    for new in _schedule(coarse_step, final_step, refine)[1:]:
+        k = int(math.ceil(window * step / new - 1e-9))
         offs = np.arange(-k, k + 1) * new
         alpha, beta = a0 + offs, b0 + offs
         normals = _normals(r0, alpha, beta)
@@ -168,10 +187,15 @@ def hough_fit(
         half = int(math.ceil((width + radius * math.sin(window * step * 1.5)) / width_new)) + 3
         step, width = new, width_new
         npts = n_all if step <= final_step * (1.0 + 1e-9) else level_points
-        acc, dvals = _vote(normals, subset(npts), width, d0, half, radius * step < width / SUBBINS)
-        gi, di = np.unravel_index(int(np.argmax(acc)), acc.shape)
+        if radius * step < width / SUBBINS:
+            score, dbest = _score_fine(normals, subset(npts, exact=True), width, d0)
+            gi = int(np.argmax(score))
+            d0 = float(dbest[gi])
+        else:
+            acc, dvals = _vote(normals, subset(npts), width, d0, half)
+            gi, di = np.unravel_index(int(np.argmax(acc)), acc.shape)
+            d0 = float(dvals[di])
         a0, b0 = alpha[gi // offs.size], beta[gi % offs.size]
-        d0 = float(dvals[di])
     n = _normals(r0, np.array([a0]), np.array([b0]))[0]
     d = d0 + float(n @ ref)
     inl = np.abs(p @ n - d) < thr

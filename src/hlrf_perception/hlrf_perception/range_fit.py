@@ -45,17 +45,19 @@ def _residuals_jacobian(n, c, x6):
     b = basis @ x6
     bp, bu = b[:3], b[3:]
     inv = 1.0 / bu[0]
-    e = bp[0] - c
+    # Rows 0-2: J; row 3: e (so that J [J; e]^T gives J J^T and J e in one product).
+    j4 = np.empty((4, k))
+    e = j4[3]
+    np.subtract(bp[0], c, out=e)
     e *= inv
-    jac = np.empty((3, k))
-    np.multiply(bu[1], e, out=jac[0])
-    np.subtract(bp[1], jac[0], out=jac[0])
-    jac[0] *= inv
-    np.multiply(bu[2], e, out=jac[1])
-    np.subtract(bp[2], jac[1], out=jac[1])
-    jac[1] *= inv
-    np.negative(inv, out=jac[2])
-    return e, jac, e1, e2
+    np.multiply(bu[1], e, out=j4[0])
+    np.subtract(bp[1], j4[0], out=j4[0])
+    j4[0] *= inv
+    np.multiply(bu[2], e, out=j4[1])
+    np.subtract(bp[2], j4[1], out=j4[1])
+    j4[1] *= inv
+    np.negative(inv, out=j4[2])
+    return e, j4[:3], e1, e2
 
 
 def _step(n, c, e1, e2, delta):
@@ -93,8 +95,13 @@ def stack_beams(p, u):
 
 
 def _normal_equations(e, jac):
-    """J J^T (3x3) and J e (3,) in one matrix product."""
-    m = jac @ np.vstack([jac, e[None, :]]).T
+    """J J^T (3x3) and J e (3,) in one matrix product (jac and e are rows of one (4, k) array
+    when they come from _residuals_jacobian)."""
+    base = jac.base if jac.base is not None and jac.base.shape == (4, jac.shape[1]) else None
+    if base is not None and np.may_share_memory(base[3], e):
+        m = jac @ base.T
+    else:
+        m = jac @ np.vstack([jac, e[None, :]]).T
     return m[:, :3], m[:, 3]
 
 
@@ -126,13 +133,14 @@ def _converged(delta, c, tol):
 
 def range_ml_core(x6, start, max_iterations: int = 20, tol: float = 1e-6):
     """Gauss-Newton for the range-space least-squares plane on x6 (stack_beams) from ``start``
-    (unit normal, offset). Returns (n, c, e, jac, e1, e2, J J^T) with n along the beams.
+    (unit normal, offset). Returns (n, c, e, jac, e1, e2, J J^T); e is invariant under
+    (n, c) -> (-n, -c), so the sign of the normal is left as given (finish orients it).
 
     Stops once the step is below ``tol`` (rad, and m relative to c). On a plate sweep from the
     PCA plane the steps go 5e-4 -> 5e-8 -> 7e-12 rad, so the plane returned is far closer than
     tol to the fixed point. e and J are those of the last linearisation (one step before the
     returned plane)."""
-    n, c = _away(np.asarray(start[0], dtype=float), float(start[1]), x6)
+    n, c = np.asarray(start[0], dtype=float), float(start[1])
     for _ in range(max(1, max_iterations)):
         e, jac, e1, e2 = _residuals_jacobian(n, c, x6)
         jtj, jte = _normal_equations(e, jac)
@@ -149,15 +157,17 @@ def _covariance(e, jac, e1, e2, dof_sub=3, jtj=None):
     if jtj is None:
         jtj, _ = _normal_equations(e, jac)
     s2 = float(e @ e) / max(k - dof_sub, 1)
-    try:
-        # (a, b) block of the inverse, from the columns of the inverse for unit vectors.
-        x0 = _solve3(jtj, np.array([1.0, 0.0, 0.0]))
-        x1 = _solve3(jtj, np.array([0.0, 1.0, 0.0]))
-    except np.linalg.LinAlgError:
+    (a00, a01, a02), (_, a11, a12), (_, _, a22) = jtj.tolist()
+    # The (a, b) block of the inverse: cofactors over the determinant.
+    c00 = a11 * a22 - a12 * a12
+    c01 = a02 * a12 - a01 * a22
+    c11 = a00 * a22 - a02 * a02
+    det = a00 * c00 + a01 * c01 + a02 * (a01 * a12 - a02 * a11)
+    if not det > 0.0:
         return np.full((3, 3), np.inf)
-    cab = np.array([[x0[0], x0[1]], [x1[0], x1[1]]]) * s2
+    f = s2 / det
     basis = np.stack([e1, e2], axis=1)
-    return basis @ cab @ basis.T
+    return basis @ np.array([[c00 * f, c01 * f], [c01 * f, c11 * f]]) @ basis.T
 
 
 def range_ml_arrays(x6, start, max_iterations: int = 20, tol: float = 1e-6):

@@ -150,7 +150,8 @@ def msac_fit(
         raise ValueError(f"refit must be 'auto', 'pca' or 'range_ml', got {refit!r}")
     use_ml = refit == "range_ml" or (refit == "auto" and sweep is not None)
     if use_ml:
-        _, _, u = check_sweep(sweep, "msac with refit='range_ml'")
+        check_sweep(sweep, "msac with refit='range_ml'", points_checked=True)
+        u = sweep.directions
     # PCA on all points: the typed errors for coincident or collinear input, and a free first
     # hypothesis (the right one when there are no outliers).
     first = pca_fit(p)
@@ -204,12 +205,17 @@ def msac_fit(
     # a degree, which would cut off the far ends of the plate; the refit on the wide set is then
     # close enough that the set at the threshold is usually final at once (Chum et al.'s LO
     # with a shrinking threshold).
-    inl = np.abs(p @ best_n - best_d) < lo_scale * thr
-    # PCA on all points already is the least-squares fit of an all-inlier set.
-    est = first if (best_n is first.normal and inl.all()) else pca_fit(select(p, inl))
+    res = np.abs(p @ best_n - best_d)
+    inl = res < lo_scale * thr
+    if best_n is first.normal and inl.all():
+        # PCA on all points already is the least-squares fit of an all-inlier set.
+        est, prev = first, res
+    else:
+        est, prev = pca_fit(select(p, inl)), None
     converged = False
     for _ in range(max(1, local_iterations) - 1):
-        new = np.abs(p @ est.normal - est.offset) < thr
+        new = (prev if prev is not None else np.abs(p @ est.normal - est.offset)) < thr
+        prev = None
         if np.array_equal(new, inl):
             converged = True
             break
@@ -223,7 +229,8 @@ def msac_fit(
         for _ in range(max(1, local_iterations)):
             sub = x6 if inl.all() else np.compress(inl, x6, axis=1)
             n, c, cov = range_ml_arrays(sub, (n, c), max_iterations=1)
-            new = np.abs(p @ n - c) < thr
+            last = p @ n - c
+            new = np.abs(last) < thr
             converged = np.array_equal(new, inl)
             if converged:
                 break
@@ -235,4 +242,7 @@ def msac_fit(
         # The last plane with the spread of its own inliers (recomputed in finish).
         return finish(n, c, p, inl, "msac", t0, viewpoint)
     evals = est.eigenvalues if est.num_points == np.count_nonzero(inl) else None
-    return finish(n, c, p, inl, "msac", t0, viewpoint, eigenvalues=evals, normal_covariance=cov)
+    return finish(
+        n, c, p, inl, "msac", t0, viewpoint, eigenvalues=evals, normal_covariance=cov,
+        residuals=last if use_ml else None,
+    )
