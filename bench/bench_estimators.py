@@ -174,10 +174,18 @@ def main(argv=None) -> int:
     if not args.no_peers:
         for name in ("open3d", "pyransac3d"):
             try:
-                mod = __import__(name)
-                peers[name] = getattr(mod, "__version__", "?")
+                __import__(name)
             except ImportError:
-                pass
+                continue
+            from importlib import metadata
+
+            peers[name] = "?"
+            for dist in ({"open3d": "open3d-cpu"}.get(name, name), name):
+                try:
+                    peers[name] = metadata.version(dist)
+                    break
+                except metadata.PackageNotFoundError:
+                    pass
 
     clouds = Clouds(args.seed)
     load = os.getloadavg()

@@ -317,3 +317,16 @@ def test_hough_accumulator_peak_alone_is_within_one_final_cell(tilt_deg):
     est = fit_plane(sweep, "hough", refit=False, final_step=math.radians(0.01))
     assert math.degrees(angle_between_normals(est.normal, plane.normal)) < 0.01
     assert est.inliers.all()
+
+
+def test_msac_range_ml_refit_is_the_range_ml_plane_on_a_clean_sweep():
+    """msac's refit is one Gauss-Newton step from the PCA plane; the step is second order in
+    PCA's ~5e-4 rad error, so it lands within ~1e-7 rad of the converged range_ml plane."""
+    plane, sweep = exact_sweep(math.radians(25.0))
+    rng = np.random.default_rng(5)
+    noisy = with_ranges(sweep, sweep.ranges + rng.uniform(-0.010, 0.010, len(sweep)))
+    a = fit_plane(noisy, "msac", seed=0)
+    b = fit_plane(noisy, "range_ml", tol=1e-12)
+    assert a.inliers.all()
+    assert angle_between_normals(a.normal, b.normal) < 1e-6
+    assert a.offset == pytest.approx(b.offset, abs=1e-6)

@@ -150,3 +150,21 @@ def test_minimax_loses_to_range_ml_under_gaussian_noise(gaussian_run):
     assert m_mm > m_ml
     # The Gaussian bound holds for minimax too: it cannot go below it.
     assert s_mm > crb_sigma_theta_deg(20.0)
+
+
+def test_range_ml_normal_covariance_predicts_its_spread():
+    """The reported (J^T J)^-1 sigma_hat^2 matches the scatter of the normal over Gaussian trials
+    (200 samples: the trace of a sample covariance is good to ~10 %)."""
+    plane = PlaneModel.paper(math.radians(20.0))
+    r0 = ray_plane_ranges(O, U, plane)
+    rng = np.random.default_rng(21)
+    normals, covs = [], []
+    for _ in range(TRIALS):
+        sweep = scans_to_sweep(r0 + rng.normal(0.0, math.sqrt(S2), r0.shape), A, PSI, MOUNT)
+        est = fit_plane(sweep, "range_ml")
+        normals.append(est.normal)
+        covs.append(est.normal_covariance)
+    emp = np.cov(np.array(normals).T)
+    pred = np.mean(covs, axis=0)
+    assert np.trace(emp) == pytest.approx(np.trace(pred), rel=0.25)
+    assert abs(plane.normal @ pred @ plane.normal) < 1e-3 * np.trace(pred)  # tangent to the sphere
