@@ -19,7 +19,8 @@ than the table's (so the choice is not fitted to the table).
 The peers are benchmark-only (requirements-bench.txt, `make bench-deps`, installed under
 .venv/bench); without them their rows say "not installed".
 
-Run: make bench BENCH=estimators   (or scripts/run.sh python bench/bench_estimators.py [--quick])
+Run: make bench BENCH=estimators   (HLRF_BENCH_QUICK=1 for --quick; ~6 min by default)
+  or scripts/run.sh python bench/bench_estimators.py [--quick] [--trials N] [--no-peers]
 """
 
 from __future__ import annotations
@@ -163,7 +164,9 @@ def main(argv=None) -> int:
     ap.add_argument("--sweep-trials", type=int, default=None, help="trials per tilt per threshold in the peers' sweep (default 40; pyransac3d a tenth)")
     ap.add_argument("--seed", type=int, default=2024)
     ap.add_argument("--no-peers", action="store_true", help="skip Open3D and pyransac3d")
-    args = ap.parse_args(argv)
+    args, extra = ap.parse_known_args(argv)
+    if any(a.startswith("-") for a in extra):
+        ap.error(f"unrecognized arguments: {' '.join(extra)}")
     fast = args.trials or (100 if args.quick else 1000)
     slow = args.slow_trials or (30 if args.quick else 300)
     pyr = args.pyransac3d_trials or (5 if args.quick else 20)
@@ -271,4 +274,7 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # bench/run_all.py (make bench) leaves its own arguments (benchmark names) in sys.argv:
+    # they are ignored; HLRF_BENCH_QUICK=1 adds --quick.
+    argv = sys.argv[1:] + (["--quick"] if os.environ.get("HLRF_BENCH_QUICK") else [])
+    sys.exit(main(argv))
