@@ -18,13 +18,9 @@ demo: setup
 bench: setup bench-deps
 	@$(RUN) python bench/run_all.py $(BENCH)
 
-# Benchmark-only peers (Open3D, pyransac3d) into .venv/bench, constrained by the lock so that
-# nothing in the project venv changes; skipped when requirements-bench.txt is unchanged.
-BENCH_PREFIX := .venv/bench
+# Benchmark-only peers (Open3D, pyransac3d) into .venv/bench; see scripts/bench-deps.sh.
 bench-deps: setup
-	@cmp -s requirements-bench.txt $(BENCH_PREFIX)/requirements-bench.txt || { \
-	  $(RUN) python -m pip install --quiet --disable-pip-version-check --prefix $(BENCH_PREFIX) \
-	    -c requirements.lock -r requirements-bench.txt && cp requirements-bench.txt $(BENCH_PREFIX)/; }
+	@bash scripts/bench-deps.sh
 
 # Regenerate requirements.lock from requirements.in in a throwaway venv.
 lock:

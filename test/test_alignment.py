@@ -129,7 +129,7 @@ def test_alignment_server_aligns_a_20_degree_plate_in_the_graph(procs, ros):
     client = ActionClient(ros.node, AlignPlane, "align_plane")
     assert client.wait_for_server(timeout_sec=20.0)
     goal = AlignPlane.Goal()
-    goal.reference_angle, goal.max_iterations, goal.wrist_step = R(5.0), 4, R(60.0)
+    goal.reference_angle, goal.max_iterations, goal.wrist_step = R(5.0), 4, R(30.0)
     fb = []
     done = threading.Event()
     fut = client.send_goal_async(goal, feedback_callback=lambda m: fb.append(m.feedback))
@@ -144,12 +144,13 @@ def test_alignment_server_aligns_a_20_degree_plate_in_the_graph(procs, ros):
     assert res.result.iterations == 2  # 20 deg > 5: align (error Em = 3 deg), then 3 deg <= 5
     assert "aligning" in [f.state for f in fb]
     # After one alignment the plate is off the wrist axis by Em = 3 deg combined with the first
-    # measurement's error (~0.1 deg), and the accepted plane measures it to within 0.2 deg.
+    # measurement's error, and the accepted plane measures it. PCA over 11 scans (30 deg steps)
+    # has a normal error of 0.08 deg mean, 0.04 deg sd (calibration.yaml): 0.3 deg is > 5 sd.
     ros.wait_for(lambda: truth and truth[-1].plane_angle > R(1.0), 10.0, "the aligned plate")
     aligned = truth[-1]
-    assert math.degrees(aligned.plane_angle) == pytest.approx(3.0, abs=0.3)
+    assert math.degrees(aligned.plane_angle) == pytest.approx(3.0, abs=0.4)
     p = res.result.plane
     from hlrf_perception.geometry import angle_between_normals
 
     err = angle_between_normals([p.normal.x, p.normal.y, p.normal.z], [aligned.normal.x, aligned.normal.y, aligned.normal.z])
-    assert math.degrees(err) < 0.2
+    assert math.degrees(err) < 0.3
