@@ -14,22 +14,20 @@ from __future__ import annotations
 
 import array
 import math
-import signal
 import sys
 import threading
 import time
 from typing import Optional
 
 import rclpy
-import rclpy.exceptions
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import LaserScan
 
+from hlrf_driver.node_main import run_driver
 from hlrf_driver import scip
 from hlrf_driver.urg import BAUD_RATES, STAT_OK, ScanOut, UrgConfig, UrgDriver
 
@@ -280,39 +278,9 @@ class UrgNode(Node):
         self.get_logger().info("urg_node: stopped (QT sent, port closed)")
 
 
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt(signal.Signals(signum).name)
-
-
 def main(args=None) -> int:
-    # SIGINT/SIGTERM raise KeyboardInterrupt, so the stream is stopped (QT) and the port closed
-    # before the context goes away.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _interrupt)
-    signal.signal(signal.SIGTERM, _interrupt)
-    try:
-        node = UrgNode()
-    except (ConfigError, rclpy.exceptions.ParameterException, scip.ParameterError) as e:
-        print(f"[urg_node] invalid parameter: {e}", file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
-        return 2
-    except KeyboardInterrupt:
-        rclpy.try_shutdown()
-        return 0
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        node.shutdown()
-        executor.shutdown(timeout_sec=2.0)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_driver(UrgNode, SingleThreadedExecutor, "urg_node",
+                      (ConfigError, scip.ParameterError), args, prefix="invalid parameter: ")
 
 
 if __name__ == "__main__":

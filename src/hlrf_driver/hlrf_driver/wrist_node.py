@@ -12,24 +12,22 @@ move never delays JointState. The servo object holds one lock around the port.
 from __future__ import annotations
 
 import math
-import signal
 import sys
 import threading
 import time
 from typing import Optional
 
 import rclpy
-import rclpy.exceptions
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
 from hlrf_interfaces.action import MoveWrist
+from hlrf_driver.node_main import run_driver
 from hlrf_driver.dynamixel_servo import (
     SDK_BAUD_RATES, DynamixelServo, ServoCommError, ServoError, ServoIdentity, ServoPacketError, ServoState,
     describe_hardware_error,
@@ -442,36 +440,9 @@ def validate(name: str, value) -> Optional[str]:
 
 
 def main(args=None) -> int:
-    # rclpy's own SIGINT handler would shut the context down before we could abort the running
-    # goal and log; instead SIGINT/SIGTERM raise KeyboardInterrupt here, and we shut down in order:
-    # stop the move, torque off, close the port, then the ROS context. Exit code 0.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGTERM, _interrupt)
-    signal.signal(signal.SIGINT, _interrupt)
-    try:
-        node = WristNode()
-    except (ValueError, rclpy.exceptions.ParameterException) as e:
-        print(f"[wrist_node] refusing to start: {e}", file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
-        return 2
-    executor = MultiThreadedExecutor(num_threads=4)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not skip torque off
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        node.shutdown()
-        executor.shutdown(timeout_sec=2.0)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
-
-
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt(signal.Signals(signum).name)
+    # Shut down in order on SIGINT/SIGTERM: stop the move, torque off, close the port, then ROS.
+    return run_driver(WristNode, lambda: MultiThreadedExecutor(num_threads=4), "wrist_node",
+                      (ValueError,), args, prefix="refusing to start: ")
 
 
 if __name__ == "__main__":
