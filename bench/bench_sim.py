@@ -16,7 +16,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import median_time, print_table  # noqa: E402
 
-from hlrf_bringup.demo import paper_sweep  # noqa: E402
+from hlrf_sim.paper import paper_sweep  # noqa: E402
 from hlrf_sim.noise import Outliers, UbgAccuracyNoise, UniformNoise  # noqa: E402
 from hlrf_sim.sim import SimConfig, Simulation  # noqa: E402
 from hlrf_sim.world import LrfModel, Plate, paper_beam_angles  # noqa: E402
@@ -39,7 +39,7 @@ def main() -> int:
     rows = []
     t_sweep = median_time(lambda: paper.sweep(psi, a), repeat=REPEAT)
     cases = [
-        ("bare geometry (demo.paper_sweep: rays, ranges, noise, points)", lambda: paper_sweep(tilt)),
+        ("paper sweep + points in {W} (hlrf_sim.paper.paper_sweep)", lambda: paper_sweep(tilt)),
         ("paper sweep 36x114, uniform ±10 mm (LrfModel.sweep)", None),
         ("paper sweep 36x114, UBG bands + 1 % dropouts + 1 % multipath", lambda: ubg.sweep(psi, a)),
         ("full scan 682 beams, fixed wrist (LrfModel.scan)", lambda: paper.scan(0.3)),

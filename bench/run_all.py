@@ -17,5 +17,10 @@ for path in sorted(here.glob("bench_*.py")):
     except SystemExit as e:
         if e.code not in (0, None):
             failed.append(path.name)
+    except Exception as e:  # one broken benchmark must not hide the others' tables
+        import traceback
+
+        traceback.print_exc()
+        failed.append(f"{path.name} ({type(e).__name__}: {e})")
 if failed:
     sys.exit(f"benchmarks failed: {failed}")
