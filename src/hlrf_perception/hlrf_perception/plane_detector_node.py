@@ -66,7 +66,7 @@ class PlaneDetector(Node):
         p("wrist_frame", "wrist_link", _desc("frame {W} of the published plane and cloud"))
         p("move_timeout", 15.0, _desc("s to wait for one /move_wrist goal", 0.1, 600.0))
         p("settle_timeout", 5.0, _desc("s to wait for the wrist to settle after a move", 0.01, 600.0))
-        p("scan_timeout", 2.0, _desc("s to wait for a scan stamped after settling", 0.01, 600.0))
+        p("scan_timeout", 5.0, _desc("s to wait for a scan stamped after settling (the UBG sends one every 25 ms)", 0.01, 600.0))
         p("settle_tolerance", math.radians(0.2), _desc("settled when |position - target| is below this (rad)", 0.0, 1.0))
         p("settle_velocity", 0.01, _desc("settled when |velocity| is below this (rad/s)", 0.0, 10.0))
         p("settle_time", 0.0, _desc("extra s to wait after the joint reports settled", 0.0, 10.0))
@@ -210,9 +210,13 @@ class PlaneDetector(Node):
             scan = self._wait(lambda: next((m for t, m in self._scans if t > settled_ns), None),
                               self._param("scan_timeout"), goal_handle)
             if scan is None:
+                with self._lock:
+                    newest = self._scans[-1][0] if self._scans else None
+                seen = ("no /scan received at all" if newest is None else
+                        f"newest /scan stamped {(settled_ns - newest) / 1e9:.3f} s before the settle time")
                 raise SweepAborted(
                     f"timeout: no /scan stamped after the wrist settled at {math.degrees(target):.1f} deg "
-                    f"within {self._param('scan_timeout'):.2f} s (stop {j + 1}/{len(stops)})")
+                    f"within {self._param('scan_timeout'):.2f} s (stop {j + 1}/{len(stops)}; {seen})")
             try:
                 asm.add_scan(scan.ranges, scan.angle_min, scan.angle_increment, position, scan.range_min, scan.range_max)
             except SweepError as e:
