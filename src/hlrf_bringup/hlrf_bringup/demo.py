@@ -169,7 +169,7 @@ def run_graph(args) -> int:
                     code = 1
                     break
                 t0 = time.monotonic()
-                res, feedback, err = client.detect(step, end, timeout=120.0)
+                res, feedback, err = client.detect(step, end, timeout=300.0)
                 elapsed = time.monotonic() - t0
             if err or not res.success:
                 print(f"demo: θp = {tilt_deg:g}°: {err or res.message}", file=sys.stderr)

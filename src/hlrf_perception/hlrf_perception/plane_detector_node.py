@@ -82,7 +82,9 @@ class PlaneDetector(Node):
 
         sub_group = MutuallyExclusiveCallbackGroup()
         self._action_group = ReentrantCallbackGroup()
-        self.create_subscription(JointState, "joint_states", self._on_joint, 50, callback_group=sub_group)
+        # Sensor-data QoS (best effort, last 5) on both: only the newest messages matter, and a
+        # deep queue let a busy executor fall a second behind the wrist (stale "settled" states).
+        self.create_subscription(JointState, "joint_states", self._on_joint, qos_profile_sensor_data, callback_group=sub_group)
         self.create_subscription(LaserScan, "scan", self._on_scan, qos_profile_sensor_data, callback_group=sub_group)
         self._plane_pub = self.create_publisher(Plane, "plane", 10)
         self._pose_pub = self.create_publisher(PoseStamped, "plane_pose", 10)
@@ -204,9 +206,13 @@ class PlaneDetector(Node):
             f"sweep: {len(stops)} stops {math.degrees(stops[0]):.1f}..{math.degrees(stops[-1]):.1f} deg, "
             f"step {math.degrees(step):.1f} deg, method {method}")
         last_stamp = None
+        log = self.get_logger()
         for j, target in enumerate(stops):
+            t0 = time.monotonic()
             self._move_to(float(target), goal_handle)
+            t1 = time.monotonic()
             settled_ns, position = self._wait_settled(float(target), goal_handle)
+            t2 = time.monotonic()
             scan = self._wait(lambda: next((m for t, m in self._scans if t > settled_ns), None),
                               self._param("scan_timeout"), goal_handle)
             if scan is None:
@@ -222,6 +228,8 @@ class PlaneDetector(Node):
             except SweepError as e:
                 raise SweepAborted(f"unusable scan at {math.degrees(target):.1f} deg: {e}") from None
             last_stamp = scan.header.stamp
+            log.debug(f"stop {j + 1}/{len(stops)} at {math.degrees(position):.2f} deg: move {t1 - t0:.3f} s, "
+                      f"settle {t2 - t1:.3f} s, scan {time.monotonic() - t2:.3f} s")
             fb = DetectPlane.Feedback()
             fb.scans_collected, fb.scans_total, fb.wrist_angle = j + 1, len(stops), position
             goal_handle.publish_feedback(fb)
