@@ -245,7 +245,9 @@ def main() -> int:
     from hlrf_fixtures import _claim_domain_id
 
     os.environ["ROS_DOMAIN_ID"] = str(_claim_domain_id())
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    from hlrf_common import dds
+
+    dds.apply("localhost")
     print(f"load average at start: {os.getloadavg()[0]:.2f}", flush=True)
     graph_part()
     serial_part()

@@ -36,7 +36,9 @@ def main() -> int:
     from hlrf_fixtures import _claim_domain_id  # a ROS_DOMAIN_ID no other run holds
 
     os.environ["ROS_DOMAIN_ID"] = str(_claim_domain_id())
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    from hlrf_common import dds
+
+    dds.apply("localhost")
     from rclpy.action import ActionClient
 
     from harness import ProcessGroup, RosClient

@@ -227,7 +227,9 @@ def latency_run(seconds: float, calibrate: bool):
 
 def latency_bench(seconds: float):
     os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    from hlrf_common import dds
+
+    dds.apply("localhost")
     rows = [latency_run(seconds, False), latency_run(seconds, True)]
     print_table(
         f"End-to-end, urg_node in another process, {seconds:.0f} s at 40 Hz per row: "

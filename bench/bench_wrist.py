@@ -118,7 +118,9 @@ def bench_node(rows):
     from harness import ProcessGroup, RosClient
 
     os.environ.setdefault("ROS_DOMAIN_ID", str(hlrf_fixtures._claim_domain_id()))
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    from hlrf_common import dds
+
+    dds.apply("localhost")
     from action_msgs.msg import GoalStatus
     from rclpy.action import ActionClient
     from sensor_msgs.msg import JointState

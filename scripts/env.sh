@@ -11,12 +11,10 @@ unset _HLRF_U
 # hlrf_bag on PATH (installed as lib/hlrf_bag/hlrf_bag, where `ros2 run hlrf_bag hlrf_bag` looks).
 case ":$PATH:" in *":$_HLRF_ROOT/install/hlrf_bag/lib/hlrf_bag:"*) ;;
   *) export PATH="$_HLRF_ROOT/install/hlrf_bag/lib/hlrf_bag:$PATH";; esac
-export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
-export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
-# Data over UDP (loopback on one host), not Fast DDS's shared memory: opening an SHM port runs a
-# health check that can block a publishing thread for 333 ms on a healthy idle port
-# (eProsima/Fast-DDS#6535, open), and rclpy holds the GIL in publish(), so the whole node stalled
-# (a /joint_states gap that aborts a continuous sweep). Export another value to choose yourself.
-export FASTDDS_BUILTIN_TRANSPORTS="${FASTDDS_BUILTIN_TRANSPORTS:-UDPv4}"
+# DDS: rmw_fastrtps with hlrf's Fast DDS profile (hlrf_common/dds.py, docs/dds.md): discovery
+# and data on this host over UDPv4 (no shared memory) unless HLRF_DISCOVERY=subnet (or
+# ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET) asks for the network.
+eval "$(python3 -m hlrf_common.dds)" || return 1 2>/dev/null || exit 1
+export ROS_DISTRO="${ROS_DISTRO:-jazzy}"
 export PYTHONUNBUFFERED=1
 unset _HLRF_ROOT

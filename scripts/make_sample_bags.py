@@ -296,7 +296,9 @@ def main(argv=None) -> int:
     unknown = sorted(set(args.names) - set(BAGS_SPEC))
     if unknown:
         ap.error(f"unknown bag {', '.join(unknown)}; choose from {', '.join(BAGS_SPEC)}")
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    from hlrf_common import dds
+
+    dds.apply("localhost")
     if not HLRF_BAG.exists():
         raise SystemExit(f"make_sample_bags: {HLRF_BAG} not built (make setup)")
     BAGS.mkdir(exist_ok=True)

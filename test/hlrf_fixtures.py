@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from harness import ProcessGroup, RosClient
+from hlrf_common import dds
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
 _domain_lock = None
@@ -38,14 +39,14 @@ def pytest_configure(config):
     if "HLRF_TEST_DOMAIN_ID" not in os.environ:
         os.environ["HLRF_TEST_DOMAIN_ID"] = str(_claim_domain_id())
     os.environ["ROS_DOMAIN_ID"] = os.environ["HLRF_TEST_DOMAIN_ID"]
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    dds.apply("localhost")  # hlrf's Fast DDS profile, discovery on this host (docs/dds.md)
     os.environ["PYTHONUNBUFFERED"] = "1"
 
 
 def pytest_report_header(config):
     return (
-        f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST"
+        f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')} discovery "
+        f"{os.environ.get('HLRF_DISCOVERY')} ({os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE')})"
     )
 
 

@@ -32,6 +32,7 @@ NEWER_STDLIB = {"compression"}
 RUNTIME = {
     "hlrf_bringup": {"hlrf_driver", "hlrf_alignment", "hlrf_sim", "hlrf_perception"},
     "hlrf_bag": {"hlrf_interfaces", "sensor_msgs", "action_msgs"},  # reads their .msg files
+    "hlrf_common": {"rmw_fastrtps_cpp"},  # its Fast DDS profiles are for that rmw
 }
 # Declared for reasons an import scan cannot see (the message generators, a build tool).
 IMPLICIT = {"rosidl_default_runtime", "ament_cmake", "rosidl_default_generators"}

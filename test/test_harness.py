@@ -54,7 +54,10 @@ def test_nodes_in_other_processes_are_discovered_and_heard(procs, ros):
 def test_domain_id_is_set_for_this_run_and_children_inherit_it():
     d = int(os.environ["ROS_DOMAIN_ID"])
     assert 1 <= d <= 100
-    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    # hlrf's localhost profile (hlrf_common.dds): rmw's own LOCALHOST would add shared memory
+    assert os.environ["HLRF_DISCOVERY"] == "localhost"
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT"
+    assert os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"].endswith("fastdds_localhost.xml")
 
 
 def test_close_stops_processes_and_their_children(tmp_path):

@@ -1,8 +1,8 @@
 """The graph split over two hosts, as a cell runs it (README, "Across machines"): sim_node (the
 cell's computer, where the devices are) in one network namespace, plane_detector and
 alignment_server (the processing computer) in another, joined by a veth pair as by a cell
-network: DDS discovery over the subnet (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET), data over UDP
-only (FASTDDS_BUILTIN_TRANSPORTS=UDPv4: shared memory would bypass the network on one host).
+network: DDS discovery over the subnet, data over UDPv4 only (hlrf's subnet profile,
+hlrf_common.dds: shared memory would bypass the network on one host).
 Each half is started with `bringup --only`. Needs root for `ip netns` (CI runs as root)."""
 
 import json
@@ -70,7 +70,10 @@ def two_hosts():
 
 def test_drivers_on_one_host_the_rest_on_another(procs, two_hosts):
     a, b = two_hosts
-    env = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
+    from hlrf_common.dds import environment
+
+    # Discovery over the subnet, data over UDPv4 (hlrf's subnet profile; docs/dds.md).
+    env = environment("subnet")
     from harness import executable
 
     bringup = executable("hlrf_bringup", "bringup")

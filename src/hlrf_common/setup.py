@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 PACKAGE = "hlrf_common"
@@ -9,12 +11,14 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
+        ("share/" + PACKAGE + "/config", sorted(glob("config/*.xml"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
     description=(
         "Node plumbing every hlrf node shares: life cycle, parameter tables and validation, "
-        "waits on futures, single-goal action servers. No domain logic."
+        "waits on futures, single-goal action servers, the DDS set-up (Fast DDS profiles). No "
+        "domain logic."
     ),
     license="Apache-2.0",
 )

@@ -23,6 +23,8 @@ import sys
 import threading
 import time
 
+from hlrf_common import dds
+
 
 def _table_header():
     return (
@@ -218,7 +220,7 @@ def run_graph(args) -> int:
         sp["wrist_settle_time"],
         sp["scan_period"],
     )
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    dds.apply()  # hlrf's Fast DDS profile (localhost unless HLRF_DISCOVERY=subnet)
     print(
         f"hlrf demo: sim_node + plane_detector as separate processes (ROS_DOMAIN_ID="
         f"{os.environ.get('ROS_DOMAIN_ID', '0')}), /detect_plane over 0..{math.degrees(end):g}° "
@@ -454,7 +456,7 @@ def run_bag(args) -> int:
         print(f"demo: no sweep in {args.bag}", file=sys.stderr)
         return 1
     row = rows[0]
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    dds.apply()  # hlrf's Fast DDS profile (localhost unless HLRF_DISCOVERY=subnet)
     print(
         f"hlrf demo --bag {args.bag}: plane_detector (use_sim_time) with a passive goal over "
         f"{math.degrees(row.wrist_start):.1f}..{math.degrees(row.wrist_end):.1f}°, "

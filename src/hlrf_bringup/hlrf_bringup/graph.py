@@ -254,7 +254,11 @@ def main(argv=None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    graph = Graph(specs, params, ros_args)
+    from hlrf_common import dds
+
+    env = dict(os.environ)
+    dds.apply(environ=env)  # hlrf's Fast DDS profile for every node (docs/dds.md)
+    graph = Graph(specs, params, ros_args, env=env)
     code = 0
     try:
         if args.graph == "serial-sim":

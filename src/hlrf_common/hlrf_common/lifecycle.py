@@ -120,12 +120,13 @@ def _start_stall_dumps(label: str) -> None:
     where = os.environ.get(STALL_DUMP_ENV, "")
     if not where:
         return
+    after = float(os.environ.get(STALL_DUMP_ENV + "_AFTER", STALL_DUMP_AFTER))
     os.makedirs(where, exist_ok=True)
     out = open(os.path.join(where, f"{label}-{os.getpid()}.stalls"), "a")  # noqa: SIM115
 
     def rearm():
         while True:
-            faulthandler.dump_traceback_later(STALL_DUMP_AFTER, repeat=False, file=out)
+            faulthandler.dump_traceback_later(after, repeat=False, file=out)
             time.sleep(0.02)
 
     threading.Thread(target=rearm, name=f"{label}-stall-dumps", daemon=True).start()
