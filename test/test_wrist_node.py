@@ -54,7 +54,7 @@ class Wrist:
         self.node = procs.node("hlrf_driver", "wrist_node", params=p)
         self.joint_states, self.diagnostics = [], []
         self._lock = threading.Lock()
-        ros.node.create_subscription(JointState, "joint_states", self._on_joint_state, 10)
+        ros.node.create_subscription(JointState, "joint_states", self._on_joint_state, 100)
         ros.node.create_subscription(DiagnosticArray, "diagnostics", self.diagnostics.append, 10)
         self.MoveWrist = MoveWrist
         self.client = ActionClient(ros.node, MoveWrist, "move_wrist")
@@ -301,14 +301,22 @@ def _diag_values(w) -> dict:
     return {}
 
 
-@pytest.mark.parametrize("stall", ["servo", "node"])
+def _servo_process_pid(w) -> int:
+    """The pid of wrist_node's servo I/O process, from /diagnostics."""
+    w.ros.wait_for(lambda: "servo process" in _diag_values(w), 10.0, "wrist_node diagnostics")
+    text = _diag_values(w)["servo process"]  # "pid N, running"
+    assert text.endswith("running") and not text.endswith("not running"), text
+    return int(text.split(",")[0].split()[1])
+
+
+@pytest.mark.parametrize("stall", ["servo", "sampler"])
 def test_a_gap_in_the_samples_is_reported_with_its_cause(procs, ros, tmp_path, stall):
-    """0.4 s without samples, from a servo that stops answering (failed reads) or from the node
-    itself held up (SIGSTOP: late polls): /diagnostics counts the gap under its cause and the
-    log says it, so a gap that aborts a continuous sweep can be traced."""
+    """0.4 s without samples, from a servo that stops answering (failed reads) or from the
+    servo I/O process itself held up (SIGSTOP: late polls): /diagnostics counts the gap under
+    its cause and the log says it, so a gap that aborts a continuous sweep can be traced."""
     w = Wrist(procs, ros, tmp_path, comm_timeout=5.0)
     key = "failed reads" if stall == "servo" else "late poll"
-    pid = w.emu.pid if stall == "servo" else w.node.pid
+    pid = w.emu.pid if stall == "servo" else _servo_process_pid(w)
     stop, cont = (
         (signal.SIGUSR1, signal.SIGUSR2) if stall == "servo" else (signal.SIGSTOP, signal.SIGCONT)
     )
@@ -326,6 +334,44 @@ def test_a_gap_in_the_samples_is_reported_with_its_cause(procs, ros, tmp_path, s
     others = [k for k in ("failed reads", "late poll", "slow read") if k != key]
     assert all(v[f"sample gaps over 100 ms, {k}"] == "0" for k in others), v
     assert w.node.alive()
+
+
+def _largest_stamp_gap(msgs) -> float:
+    t = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in msgs]
+    assert t == sorted(t), "joint state stamps out of order"
+    return max(b - a for a, b in zip(t, t[1:]))
+
+
+@pytest.mark.parametrize("how", ["sigstop", "blocked_publish"])
+def test_a_held_up_node_leaves_no_gap_in_the_sampled_stamps(procs, ros, tmp_path, how):
+    """The node process stopped for 0.5 s (SIGSTOP), or a joint-state publish that holds the
+    GIL for 0.5 s (HLRF_FAULT_BLOCK_PUBLISH: what a blocked Fast DDS write does inside rclpy):
+    the samples arrive late, but their stamps keep the servo's 20 ms rhythm, none is lost, and
+    a move made meanwhile succeeds. (With the poll loop in the node, as before, either one left
+    a 0.5 s gap.)"""
+    GoalStatus = _status_names()
+    env = {"HLRF_FAULT_BLOCK_PUBLISH": "joint_states=0.5@1.5"} if how == "blocked_publish" else {}
+    procs.env.update(env)
+    w = Wrist(procs, ros, tmp_path, speed=1.0)
+    handle = w.send(2.5)
+    assert handle.accepted
+    if how == "sigstop":
+        time.sleep(0.5)
+        os.kill(w.node.pid, signal.SIGSTOP)
+        time.sleep(0.5)
+        os.kill(w.node.pid, signal.SIGCONT)
+    status, res = w.result(handle, 30.0)
+    assert status == GoalStatus.STATUS_SUCCEEDED, res.message
+    time.sleep(3.0)  # past a blocked publish (one every 1.5 s) once more
+    with w._lock:
+        msgs = list(w.joint_states)
+    assert len(msgs) > 150, len(msgs)
+    gap = _largest_stamp_gap(msgs)
+    assert gap <= 0.05, f"largest gap between joint state stamps {gap * 1000:.0f} ms"
+    if how == "blocked_publish":
+        # The fault was really there: the node counted its slow writes.
+        v = _diag_values(w)
+        assert int(v["joint state writes over 50 ms"]) >= 1, v
 
 
 def test_torque_is_off_after_the_node_is_stopped(procs, ros, tmp_path):

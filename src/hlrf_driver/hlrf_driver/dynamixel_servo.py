@@ -131,6 +131,9 @@ class ServoCommError(ServoError):
         super().__init__(message)
         self.port_lost = port_lost
 
+    def __reduce__(self):  # pickles whole (the wrist's I/O runs in a process of its own)
+        return (type(self), (str(self), self.port_lost))
+
 
 class ServoPacketError(ServoError):
     """The servo answered with an error in its status packet."""
@@ -138,6 +141,9 @@ class ServoPacketError(ServoError):
     def __init__(self, message: str, error: int):
         super().__init__(message)
         self.error = error
+
+    def __reduce__(self):
+        return (type(self), (str(self), self.error))
 
 
 @dataclass(frozen=True)

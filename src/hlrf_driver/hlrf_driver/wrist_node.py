@@ -1,62 +1,55 @@
 """wrist_node: the wrist joint (a Dynamixel Protocol 2.0 servo) as JointState and a MoveWrist
 action.
 
-Thin: parameters, messages and the action's bookkeeping; the bus is
-:class:`hlrf_driver.dynamixel_servo.DynamixelServo` (dynamixel-sdk). See docs/driver_wrist.md.
-
-Design (hlrf_common): one SingleThreadedExecutor. The poll timer is the only reader of the
-servo's state: it reads position/velocity/moving at ``publish_rate``, stamps the sample with its
-own time, hands it to the joint-state publisher thread and calls ``waits.notify()``. Publishing
-is in a thread of its own so that sampling never waits for DDS: a Fast DDS write can block (a
-reliable writer waiting on its history while a reader is matched or slow; eProsima/Fast-DDS#1042
-has the pattern) and a poll once took 0.33 s, a gap in the stamps that aborts a continuous sweep.
-Samples taken meanwhile are published, in order and with their own stamps, once the write
-returns (up to ``PUBLISH_QUEUE`` of them; older ones are dropped and counted).
+Thin: parameters, messages and the action's bookkeeping. The bus (dynamixel-sdk) and the poll
+loop run in a child process of their own (:mod:`hlrf_driver.servo_process`, through
+:mod:`hlrf_common.device_process`): rclpy keeps the GIL in ``publish``, so a Fast DDS write that
+blocks stops every thread of this process, and a poll loop in here once left a 0.33 s gap in the
+sampled stamps that aborted a continuous sweep (docs/dds.md). The child stamps each sample at
+its read and sends it; this node publishes what arrives, in order, late at worst.
 
 A MoveWrist goal is a coroutine (GoalServer, policy "preempt": a new goal takes the wrist over from
-the running one) that writes the profile and the goal, then awaits fresh samples (``waits.until``)
-and judges each: reached, stalled, timed out, hardware error, communication lost. Cancel holds the
-servo where it is (goal := present position); so does a shutdown (``on_shutdown``, while ROS still
-runs, so the client gets its aborted result); ``close()`` turns torque off and closes the port
-after the executor stopped.
+the running one) that writes the profile and the goal (commands run in the child between polls),
+then awaits fresh samples (``waits.until``) and judges each: reached, stalled, timed out,
+hardware error, communication lost. Cancel holds the servo where it is (goal := present
+position); so does a shutdown (``on_shutdown``, while ROS still runs, so the client gets its
+aborted result); ``close()`` turns torque off and closes the port after the executor stopped.
+See docs/driver_wrist.md.
 """
 
 from __future__ import annotations
 
 import math
 import sys
-import threading
 import time
-from collections import deque
 from typing import Optional
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
 
+from hlrf_common.device_process import DeviceProcess, DeviceProcessError
+from hlrf_common.faults import publish_blocker
 from hlrf_common.goals import GoalFailed
 from hlrf_common.lifecycle import HlrfNode
 from hlrf_common.lifecycle import main as run_node
 from hlrf_common.params import Param, ParamTable
-from hlrf_common.waits import Interrupted, WaitTimeout
+from hlrf_common.waits import Interrupted, WaitTimeout, steady_timer
 from hlrf_driver.dynamixel_servo import (
     SDK_BAUD_RATES,
-    DynamixelServo,
     ServoCommError,
-    ServoError,
     ServoIdentity,
     ServoPacketError,
     ServoState,
     describe_hardware_error,
 )
+from hlrf_driver.servo_process import SAMPLE_GAP, ServoConfig
 from hlrf_interfaces.action import MoveWrist
 
-RECONNECT_MIN = 0.25  # s, first retry after a failure; doubles up to RECONNECT_MAX
-RECONNECT_MAX = 5.0
 STOP_REPORT_TIMEOUT = 1.0  # s a canceled goal waits for the servo to come to rest
-PUBLISH_QUEUE = 250  # joint states waiting for the publisher thread (5 s at 50 Hz)
 SLOW_PUBLISH = 0.05  # s: a joint-state write that took longer is counted in /diagnostics
-SAMPLE_GAP = 0.1  # s between two good samples' stamps: logged with its cause, counted
+COMMAND_TIMEOUT = 1.0  # s for one command to the servo process (a transaction takes ms)
+RESTART_DELAY = 1.0  # s before a servo process that died is started again
+JOINT_STATES_DEPTH = 100  # 2 s at 50 Hz
 
 
 # -- parameters ------------------------------------------------------------------------------
@@ -157,221 +150,171 @@ class WristNode(HlrfNode):
     def __init__(self, **kwargs):
         super().__init__("wrist_node", TABLE, **kwargs)
         p = self.p
-        self.servo = DynamixelServo(
-            p.port, p.baud, p.id, p.ticks_per_revolution, p.zero_offset, p.direction
-        )
+        self.tick_size = 2.0 * math.pi / p.ticks_per_revolution
         self._state: Optional[ServoState] = None
-        self._sample = 0  # increments with every good read
-        self._last_good = -math.inf
-        self._fail_since: Optional[float] = None  # first failed read of the current failing streak
+        self._sample = 0  # increments with every good sample
+        self._last_good = -math.inf  # monotonic stamp of the last good sample
+        self._fail_since: Optional[float] = None  # first failed read of the current streak
         self._last_error = ""
         self._connected = False
         self._identity: Optional[ServoIdentity] = None
-        self._next_connect = 0.0
-        self._backoff = RECONNECT_MIN
         self._reconnects = 0
-        self._identity_seen = False  # connected at least once (later connects count as reconnects)
-        self._connect_failures = 0
         self._hw_error = 0
         self._torque = False
         self._held_at: Optional[float] = None  # rad, where on_shutdown held the servo
-        self._joint_pub = self.create_publisher(JointState, "joint_states", 10)
-        self._outbox: deque = deque()
-        self._outbox_cv = threading.Condition()
-        self._publishing = True
-        self._queue_dropped = 0
+        self._transactions = 0
+        self._comm_errors = 0
         self._slow_publishes = 0
         self._slowest_publish = 0.0
-        # Gaps between good samples, and what filled them (see _account_gap).
-        self._last_poll = None  # monotonic time of the previous poll
-        self._gap_polls = 0.0  # longest interval between polls since the last good sample
-        self._gap_fails = 0  # failed reads since the last good sample
         self._gaps = {"late poll": 0, "failed reads": 0, "slow read": 0}
-        self._slow_at_good = 0  # _slow_publishes at the last good sample
         self._longest_gap = 0.0
         self._last_gap = ""
-        self._publisher = threading.Thread(
-            target=self._publish_joint_states, name="wrist_node-joint-states", daemon=True
-        )
-        self._publisher.start()
+        self._device_exits = 0
+        self._restart_timer = None
+        self._block = publish_blocker("joint_states")  # tests only (hlrf_common.faults)
+        # Depth: 2 s of samples, so a burst sent after a write that blocked reaches a reliable
+        # subscriber whole (with 10, a 0.5 s block lost samples from the history).
+        self._joint_pub = self.create_publisher(JointState, "joint_states", JOINT_STATES_DEPTH)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
-        self.create_timer(1.0 / p.publish_rate, self._poll)
+        self._device = DeviceProcess(
+            "hlrf_driver.servo_process:serve",
+            (self._servo_config(),),
+            DeviceProcess.deliver_to(self, self._on_device),
+            name="wrist-servo",
+        ).start()
         self.create_timer(1.0, self._publish_diagnostics)
         self.move = self.goal_server(MoveWrist, "move_wrist", self._run_move, policy="preempt")
         self.get_logger().info(
-            f"servo id {p.id} on {p.port} at {p.baud} baud; joint '{p.joint_name}' limits "
+            f"servo id {p.id} on {p.port} at {p.baud} baud (I/O in process "
+            f"{self._device.pid}); joint '{p.joint_name}' limits "
             f"[{p.lower_limit:.4f}, {p.upper_limit:.4f}] rad, speed {p.speed} rad/s"
         )
 
-    # -- the bus ------------------------------------------------------------------------------
-
-    def _connect(self) -> None:
-        """Open (if needed), ping, then hold: goal := present position, profile, torque on."""
-        if not self.servo.is_open:
-            self.servo.open()
-        ident = self.servo.ping()
-        hw = self.servo.hardware_error()
-        ticks = self.servo.hold()
-        self.servo.set_profile(self.p.speed, self.p.acceleration)
-        if not hw:  # with a hardware error the servo refuses torque until it is rebooted
-            self.servo.set_torque(True)
-        self._identity, self._hw_error, self._torque = ident, hw, not hw
-        if hw:
-            self.get_logger().error(
-                f"servo reports a hardware error: {describe_hardware_error(hw)}; torque stays "
-                "off (reboot the servo to clear it)"
-            )
-        self.get_logger().info(
-            f"connected: {ident.model_name} (model {ident.model_number}, firmware "
-            f"{ident.firmware_version}) id {self.servo.dxl_id} on {self.servo.port_name}; "
-            f"holding at {self.servo.ticks_to_angle(ticks):.4f} rad, torque "
-            f"{'on' if not hw else 'off'}"
+    def _servo_config(self) -> ServoConfig:
+        p = self.p
+        return ServoConfig(
+            port=p.port,
+            baud=p.baud,
+            dxl_id=p.id,
+            ticks_per_revolution=p.ticks_per_revolution,
+            zero_offset=p.zero_offset,
+            direction=p.direction,
+            period=1.0 / p.publish_rate,
+            speed=p.speed,
+            acceleration=p.acceleration,
+            comm_timeout=p.comm_timeout,
         )
 
-    def _poll(self) -> None:
-        try:
-            self._poll_once()
-        except Exception as e:  # a bug or an unforeseen port error must not kill the node
-            self.get_logger().error(f"poll failed: {type(e).__name__}: {e}")
-            self._last_error = f"{type(e).__name__}: {e}"
-            self._connected = False
-            self.servo.close()
-            self._next_connect = time.monotonic() + RECONNECT_MAX
-        finally:
-            self.waits.notify()  # a move judges every sample, and notices a lost servo
-
-    def _poll_once(self) -> None:
-        now = time.monotonic()
-        if self._last_poll is not None:
-            self._gap_polls = max(self._gap_polls, now - self._last_poll)
-        self._last_poll = now
-        if not self._connected:
-            # Shutting down: no reconnect (it would turn torque on again).
-            if now < self._next_connect or self.shutting_down:
-                return
+    def on_params_changed(self, changed: set) -> None:
+        """speed, acceleration and comm_timeout also hold for the next connect."""
+        if changed & {"speed", "acceleration", "comm_timeout"}:
+            p = self.p
             try:
-                self._connect()
-            except ServoError as e:
-                self._connect_failures += 1
-                self._note_error(
-                    str(e), warn=self._connect_failures == 1 or self._connect_failures % 20 == 0
+                self._servo(
+                    "configure",
+                    speed=p.speed,
+                    acceleration=p.acceleration,
+                    comm_timeout=p.comm_timeout,
                 )
-                if getattr(e, "port_lost", False):
-                    self.servo.close()
-                self._next_connect = now + self._backoff
-                self._backoff = min(RECONNECT_MAX, self._backoff * 2.0)
-                return
-            self._fail_since = None
-            if self._identity_seen:
-                self._reconnects += 1
-            self._identity_seen = True
-            self._connected, self._connect_failures, self._backoff = True, 0, RECONNECT_MIN
+            except ServoCommError as e:
+                self.get_logger().warning(f"servo process not updated: {e}")
+
+    # -- the servo process -------------------------------------------------------------------
+
+    def _servo(self, name: str, *args, **kwargs):
+        """A command run in the servo process; ServoCommError when that process is gone."""
         try:
-            st = self.servo.read_state()
-            if st.alert and not self._hw_error:
-                self._hw_error = self.servo.hardware_error()
-                self._torque = self.servo.torque_enabled()
-                self.get_logger().error(
+            return self._device.call(name, *args, timeout=COMMAND_TIMEOUT, **kwargs)
+        except DeviceProcessError as e:
+            raise ServoCommError(str(e)) from None
+
+    def _on_device(self, events) -> None:
+        """Events from the servo process, in order, in the executor thread."""
+        log = self.get_logger()
+        for ev in events:
+            kind = ev[0]
+            if kind == "sample":
+                _, st, wall_ns, self._transactions, self._comm_errors = ev
+                self._state, self._last_good, self._fail_since = st, st.stamp, None
+                self._sample += 1
+                self._publish_joint_state(st, wall_ns)
+            elif kind == "connected":
+                _, ident, hw, held, torque, self._reconnects = ev
+                self._identity, self._hw_error, self._torque = ident, hw, torque
+                self._connected, self._fail_since = True, None
+                if hw:
+                    log.error(
+                        f"servo reports a hardware error: {describe_hardware_error(hw)}; "
+                        "torque stays off (reboot the servo to clear it)"
+                    )
+                log.info(
+                    f"connected: {ident.model_name} (model {ident.model_number}, firmware "
+                    f"{ident.firmware_version}) id {self.p.id} on {self.p.port}; holding at "
+                    f"{held:.4f} rad, torque {'on' if torque else 'off'}"
+                )
+            elif kind == "connect_failed":
+                self._last_error = ev[1]
+                if ev[2]:
+                    log.warning(ev[1])
+            elif kind == "read_failed":
+                self._last_error, self._fail_since = ev[1], ev[2]
+            elif kind == "lost":
+                self._connected = False
+                log.error(ev[1])
+            elif kind == "hardware_error":
+                _, self._hw_error, self._torque = ev
+                log.error(
                     f"servo hardware error: {describe_hardware_error(self._hw_error)}; torque "
                     f"{'on' if self._torque else 'off'} (reboot the servo to clear it)"
                 )
-            elif not st.alert:
-                self._hw_error = 0
-        except ServoError as e:
-            self._gap_fails += 1
-            self._note_error(str(e), warn=False)
-            # Lost = failing for comm_timeout (measured over failed attempts, so a late poll is
-            # never mistaken for a silent servo), or the port itself failed.
-            t = time.monotonic()
-            if self._fail_since is None:
-                self._fail_since = t
-            lost = getattr(e, "port_lost", False) or t - self._fail_since >= self.p.comm_timeout
-            if lost and self._connected:
-                self._connected = False
-                self._next_connect = time.monotonic() + RECONNECT_MIN
-                self.get_logger().error(
-                    f"communication lost with servo id {self.servo.dxl_id} on "
-                    f"{self.servo.port_name}: {e}; retrying"
-                )
+            elif kind == "gap":
+                _, gap, cause, text = ev
+                self._gaps[cause] += 1
+                self._longest_gap = max(self._longest_gap, gap)
+                self._last_gap = text
+                log.warning(f"gap between joint-state samples: {text}")
+            elif kind == "poll_failed":
+                self._last_error, self._connected = ev[1], False
+                log.error(f"poll failed: {ev[1]}")
+            elif kind == "__exited__":
+                self._device_died(ev[1])
+        self.waits.notify()  # a move judges every sample, and notices a lost servo
+
+    def _device_died(self, code) -> None:
+        self._connected = False
+        if self.shutting_down:
             return
-        self._account_gap(st)
-        self._state, self._last_good, self._fail_since = st, st.stamp, None
-        self._sample += 1
+        self._device_exits += 1
+        self._last_error = f"the servo process ended (exit code {code})"
+        self.get_logger().error(f"{self._last_error}; starting it again in {RESTART_DELAY} s")
+
+        def restart():
+            self.destroy_timer(self._restart_timer)
+            self._restart_timer = None
+            if not self.shutting_down and not self._device.alive:
+                self._device.start()
+
+        self._restart_timer = steady_timer(self, RESTART_DELAY, restart)
+
+    def _publish_joint_state(self, st: ServoState, wall_ns: int) -> None:
         msg = JointState()
         msg.name = [self.p.joint_name]
-        # Stamped at the sample's own time (st.stamp, mid-transaction on the monotonic clock)
-        # moved onto the node's clock: not when it is published (a read takes ~1-2 ms).
-        age = max(0.0, time.monotonic() - st.stamp)
-        msg.header.stamp = (self.get_clock().now() - Duration(nanoseconds=int(age * 1e9))).to_msg()
+        # Stamped where it was read (the servo process, mid-transaction), not when published.
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(wall_ns), 1_000_000_000)
         msg.position = [st.position]
         msg.velocity = [st.velocity]
-        with self._outbox_cv:
-            if len(self._outbox) >= PUBLISH_QUEUE:
-                self._outbox.popleft()
-                self._queue_dropped += 1
-            self._outbox.append(msg)
-            self._outbox_cv.notify()
-
-    def _account_gap(self, st: ServoState) -> None:
-        """A gap over SAMPLE_GAP between this good sample and the last one is logged and
-        counted by what filled it: polls that came late (the executor or the process was
-        held up), failed reads (the servo or the bus did not answer), or one slow read."""
-        prev, fails, polls = self._last_good, self._gap_fails, self._gap_polls
-        slow = self._slow_publishes - self._slow_at_good
-        self._gap_fails, self._gap_polls, self._slow_at_good = 0, 0.0, self._slow_publishes
-        if not math.isfinite(prev):  # the first sample
+        t0 = time.monotonic()
+        if self._block is not None:
+            self._block()
+        try:
+            self._joint_pub.publish(msg)
+        except Exception as e:  # noqa: BLE001 - the context went down under us
+            self._last_error = f"joint_states publish failed: {type(e).__name__}: {e}"
             return
-        gap = st.stamp - prev
-        if gap <= SAMPLE_GAP:
-            return
-        span = self.servo.last_span[1] - self.servo.last_span[0]
-        if fails:
-            cause = "failed reads"
-        elif polls >= 0.5 * gap:
-            cause = "late poll"
-        else:
-            cause = "slow read"
-        self._gaps[cause] += 1
-        self._longest_gap = max(self._longest_gap, gap)
-        self._last_gap = (
-            f"{gap * 1000:.0f} ms: {cause} ({fails} failed reads, polls up to "
-            f"{polls * 1000:.0f} ms apart, the read {span * 1000:.1f} ms, {slow} joint-state "
-            f"writes over {SLOW_PUBLISH * 1000:.0f} ms since the last sample)"
-        )
-        self.get_logger().warning(f"gap between joint-state samples: {self._last_gap}")
-
-    def _publish_joint_states(self) -> None:
-        """The publisher thread: every queued sample, in order (see the module docstring)."""
-        while True:
-            with self._outbox_cv:
-                while self._publishing and not self._outbox:
-                    self._outbox_cv.wait()
-                if not self._outbox:  # stopped and drained
-                    return
-                msg = self._outbox.popleft()
-            t0 = time.monotonic()
-            try:
-                self._joint_pub.publish(msg)
-            except Exception as e:  # noqa: BLE001 - the context went down under us
-                if not self._publishing:
-                    return
-                self._last_error = f"joint_states publish failed: {type(e).__name__}: {e}"
-                continue
-            dt = time.monotonic() - t0
-            if dt > SLOW_PUBLISH:
-                self._slow_publishes += 1
-                self._slowest_publish = max(self._slowest_publish, dt)
-
-    def _stop_publisher(self) -> None:
-        with self._outbox_cv:
-            self._publishing = False
-            self._outbox_cv.notify()
-        self._publisher.join(timeout=2.0)
-
-    def _note_error(self, text: str, warn: bool) -> None:
-        self._last_error = text
-        if warn:
-            self.get_logger().warning(text)
+        dt = time.monotonic() - t0
+        if dt > SLOW_PUBLISH:
+            self._slow_publishes += 1
+            self._slowest_publish = max(self._slowest_publish, dt)
 
     def comm_ok(self) -> bool:
         """Connected, and not failing for longer than comm_timeout."""
@@ -379,9 +322,10 @@ class WristNode(HlrfNode):
         return self._connected and (fail is None or time.monotonic() - fail < self.p.comm_timeout)
 
     def _publish_diagnostics(self) -> None:
+        p = self.p
         s = DiagnosticStatus()
         s.name = f"{self.get_name()}: wrist servo"
-        s.hardware_id = f"dynamixel id {self.servo.dxl_id} on {self.servo.port_name}"
+        s.hardware_id = f"dynamixel id {p.id} on {p.port}"
         if not self.comm_ok():
             s.level, s.message = (
                 DiagnosticStatus.ERROR,
@@ -397,20 +341,21 @@ class WristNode(HlrfNode):
         ident = self._identity
         st = self._state
         values = {
-            "port": self.servo.port_name,
-            "baud": self.servo.baud,
-            "id": self.servo.dxl_id,
+            "port": p.port,
+            "baud": p.baud,
+            "id": p.id,
             "model": f"{ident.model_name} ({ident.model_number})" if ident else "unknown",
             "firmware": ident.firmware_version if ident else "unknown",
             "connected": self._connected,
             "torque": self._torque,
             "position (rad)": f"{st.position:.5f}" if st else "unknown",
             "hardware error": describe_hardware_error(self._hw_error),
-            "comm errors": self.servo.comm_errors,
-            "transactions": self.servo.transactions,
+            "comm errors": self._comm_errors,
+            "transactions": self._transactions,
             "reconnects": self._reconnects,
-            "joint states queued": len(self._outbox),
-            "joint states dropped (queue full)": self._queue_dropped,
+            "servo process": f"pid {self._device.pid}, "
+            + ("running" if self._device.alive else "not running"),
+            "servo process restarts": self._device_exits,
             f"joint state writes over {SLOW_PUBLISH * 1000:.0f} ms": self._slow_publishes,
             "slowest joint state write (ms)": f"{self._slowest_publish * 1000:.1f}",
             **{
@@ -460,14 +405,14 @@ class WristNode(HlrfNode):
 
     def _hold(self) -> None:
         try:
-            self.servo.hold()
-        except ServoError as e:
+            self._servo("hold")
+        except (ServoCommError, ServoPacketError) as e:
             self.get_logger().warning(f"could not stop the servo: {e}")
 
     def _lost_text(self) -> str:
         return (
-            f"communication lost: no valid status from servo id {self.servo.dxl_id} on "
-            f"{self.servo.port_name} for {time.monotonic() - self._last_good:.2f} s "
+            f"communication lost: no valid status from servo id {self.p.id} on "
+            f"{self.p.port} for {time.monotonic() - self._last_good:.2f} s "
             f"(last error: {self._last_error}); the move was not completed"
         )
 
@@ -483,7 +428,7 @@ class WristNode(HlrfNode):
             raise GoalFailed(f"rejected: {reason}")
         if not self.comm_ok():
             raise GoalFailed(
-                f"communication lost: servo id {self.servo.dxl_id} on {self.servo.port_name} "
+                f"communication lost: servo id {self.p.id} on {self.p.port} "
                 f"is not answering ({self._last_error or 'not connected'})"
             )
         if self._hw_error:
@@ -493,17 +438,17 @@ class WristNode(HlrfNode):
             )
         speed = vmax if vmax > 0.0 else p.speed
         try:
-            self.servo.set_profile(speed, p.acceleration)
+            self._servo("set_profile", speed, p.acceleration)
             if not self._torque:
-                self.servo.set_torque(True)
+                self._servo("set_torque", True)
                 self._torque = True
-            self.servo.write_goal(target)
+            self._servo("write_goal", target)
         except ServoCommError as e:
             raise GoalFailed(f"communication lost while sending the goal: {e}") from None
         except ServoPacketError as e:
             raise GoalFailed(f"the servo refused the goal: {e}") from None
         tol, move_timeout, stall_timeout = p.position_tolerance, p.move_timeout, p.stall_timeout
-        eps = max(self.servo.tick_size, tol / 4.0)  # progress must beat noise of a tick
+        eps = max(self.tick_size, tol / 4.0)  # progress must beat noise of a tick
         start = time.monotonic()
         deadline = start + move_timeout
         best, last_progress = math.inf, start
@@ -600,25 +545,23 @@ class WristNode(HlrfNode):
     def on_shutdown(self) -> None:
         """Executor thread, ROS still up: hold the servo where it is (a running goal then ends
         aborted with "wrist_node is shutting down")."""
-        if self._connected and self.servo.is_open:
-            try:
-                self._held_at = self.servo.ticks_to_angle(self.servo.hold())
+        try:
+            self._held_at = self._servo("shutdown")  # also: no more reconnects
+            if self._held_at is not None:
                 self.get_logger().info(f"shutting down: servo held at {self._held_at:.4f} rad")
-            except ServoError as e:
-                self.get_logger().error(f"could not hold the servo: {e}")
+        except (ServoCommError, ServoPacketError) as e:
+            self.get_logger().error(f"could not hold the servo: {e}")
 
     def close(self) -> None:
-        """After the executor stopped: the queued joint states out, torque off, port closed."""
-        self._stop_publisher()
+        """After the executor stopped: torque off, port closed, the servo process ended."""
         try:
-            if self.servo.is_open:
-                self.servo.set_torque(False)
+            if self._servo("release"):
                 self._torque = False
                 self.get_logger().info("torque off")
-        except ServoError as e:
+        except (ServoCommError, ServoPacketError) as e:
             self.get_logger().error(f"could not turn torque off: {e}")
         finally:
-            self.servo.close()
+            self._device.close()
 
 
 def main(args=None) -> int:
