@@ -52,7 +52,7 @@ class Urg:
         self.node = procs.node("hlrf_driver", "urg_node", params=p)
         self.scans, self.diags = [], []
         self._lock = threading.Lock()
-        ros.node.create_subscription(LaserScan, "scan", self._on_scan, 50)
+        ros.node.create_subscription(LaserScan, "scan", self._on_scan, 100)
         ros.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
         ros.wait_for_nodes({"urg_node"}, procs=procs)
         if wait_scan:
@@ -174,6 +174,35 @@ def test_pulled_cable_reconnects_and_scans_resume(procs, ros, tmp_path):
     )
     assert u.counter("connect failures") >= 1
     assert u.node.alive()
+
+
+@pytest.mark.parametrize("how", ["sigstop", "blocked_publish"])
+def test_a_held_up_node_leaves_no_gap_in_the_scan_stamps(procs, ros, tmp_path, how):
+    """urg_node stopped for 0.5 s (SIGSTOP), or a scan publish that holds the GIL for 0.5 s
+    (HLRF_FAULT_BLOCK_PUBLISH, what a blocked Fast DDS write does inside rclpy): the scans
+    arrive late but none is lost, and their stamps keep the sensor's 25 ms period. The stamps
+    come from the sensor's own clock through the clock filter, so this held with the serial
+    reads in the node's process too (checked); the test keeps it so, e.g. against stamping a
+    scan when it is published."""
+    if how == "blocked_publish":
+        procs.env["HLRF_FAULT_BLOCK_PUBLISH"] = "scan=0.5@1.5"
+    u = Urg(procs, ros, tmp_path)
+    if how == "sigstop":
+        os.kill(u.node.pid, signal.SIGSTOP)
+        time.sleep(0.5)
+        os.kill(u.node.pid, signal.SIGCONT)
+    with u._lock:
+        n = len(u.scans)
+    u.wait(lambda: len(u.scans) >= n + 120, 20.0, "3 s more of scans")
+    with u._lock:
+        t = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for _rx, m in u.scans]
+        rx = [r for r, _m in u.scans]
+    gaps = np.diff(t)
+    assert np.all(gaps > 0), "scan stamps out of order"
+    # 1.5 periods: no scan lost either
+    assert gaps.max() <= 0.0375, f"largest gap between scan stamps {gaps.max() * 1000:.0f} ms"
+    # the fault was there: some scans arrived late, in a burst
+    assert np.diff(rx).max() >= 0.3, f"no delayed arrival seen ({np.diff(rx).max():.3f} s)"
 
 
 def test_checksum_errors_garbage_and_error_statuses_are_dropped_and_counted(procs, ros, tmp_path):

@@ -155,9 +155,7 @@ class DeviceProcess:
         self._proc.start()
         child.close()
         self.exited.clear()
-        self._reader = threading.Thread(
-            target=self._read, name=f"{self.name}-events", daemon=True
-        )
+        self._reader = threading.Thread(target=self._read, name=f"{self.name}-events", daemon=True)
         self._reader.start()
         return self
 
@@ -256,7 +254,7 @@ class DeviceProcess:
                 batch = list(pending)
                 pending.clear()
             if batch:
-                handle(batch)
+                handle(batch)  # (the handler must not raise: an event it drops is lost)
 
         guard = node.create_guard_condition(drain)
 
@@ -284,4 +282,3 @@ __all__ = [
     "RemoteError",
     "wall_ns_of",
 ]
-

@@ -1,10 +1,12 @@
 """urg_node: a Hokuyo URG-04LX / UBG-04LX-F01 over SCIP 2.0 as sensor_msgs/LaserScan.
 
-Thin: parameters, messages and diagnostics. The serial I/O, the protocol and the reconnect loop
-are :class:`hlrf_driver.urg.UrgDriver` (pure), which runs in its own thread (blocking reads never
-touch the executor) and hands each scan to :meth:`UrgNode._publish`. See docs/driver_urg.md.
+Thin: parameters, messages and diagnostics. The serial I/O, the protocol, the stamps and the
+reconnect loop are :class:`hlrf_driver.urg.UrgDriver` (pure), which runs in a child process of
+its own (:mod:`hlrf_driver.urg_process`): rclpy keeps the GIL in ``publish``, and a blocked
+Fast DDS write must delay scans, never leave a gap in their stamps (docs/dds.md). Each scan
+arrives here in order and is published by :meth:`UrgNode._publish`. See docs/driver_urg.md.
 
-Topics: ``scan`` (LaserScan, reliable, depth 20), ``/diagnostics`` (DiagnosticArray, 1 Hz).
+Topics: ``scan`` (LaserScan, reliable, depth 80: 2 s), ``/diagnostics`` (DiagnosticArray, 1 Hz).
 Parameters: those urg_node users know (serial_port, serial_baud, laser_frame_id, angle_min,
 angle_max, cluster, skip, publish_intensity, calibrate_time, time_offset) plus
 ``reconnect_delay_max``.
@@ -15,17 +17,19 @@ from __future__ import annotations
 import array
 import math
 import sys
-import threading
 import time
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from sensor_msgs.msg import LaserScan
 
+from hlrf_common.device_process import DeviceProcessError
+from hlrf_common.faults import publish_blocker
 from hlrf_common.lifecycle import HlrfNode
 from hlrf_common.lifecycle import main as run_node
+from hlrf_common.node_device import NodeDevice
 from hlrf_common.params import Param, ParamTable
-from hlrf_driver.urg import BAUD_RATES, STAT_OK, ScanOut, UrgConfig, UrgDriver
+from hlrf_driver.urg import BAUD_RATES, STAT_OK, ScanOut, UrgConfig, UrgStats
 
 # Parameters that need a new MD request (or a new connection) when they change at run time.
 _RESTART = {
@@ -38,37 +42,6 @@ _RESTART = {
     "publish_intensity",
     "calibrate_time",
 }
-
-
-class _RosLog:
-    """logging.Logger-style calls (``%`` args) onto an rclpy logger."""
-
-    def __init__(self, logger):
-        self._l = logger
-
-    @staticmethod
-    def _fmt(msg, args):
-        try:
-            return msg % args if args else str(msg)
-        except (TypeError, ValueError):
-            return f"{msg} {args}"
-
-    def debug(self, msg, *args):
-        self._l.debug(self._fmt(msg, args))
-
-    def info(self, msg, *args):
-        self._l.info(self._fmt(msg, args))
-
-    def warning(self, msg, *args):
-        self._l.warning(self._fmt(msg, args))
-
-    def error(self, msg, *args):
-        self._l.error(self._fmt(msg, args))
-
-    def exception(self, msg, *args):
-        import traceback
-
-        self._l.error(self._fmt(msg, args) + "\n" + traceback.format_exc())
 
 
 def _scip_baud(v):
@@ -146,25 +119,34 @@ def _stamp(t: float) -> Time:
     return Time(sec=int(sec), nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
 
 
+SCAN_DEPTH = 80  # 2 s at 40 Hz: a burst sent after a write that blocked reaches subscribers whole
+RESTART_DELAY = 1.0  # s before a driver process that died is started again
+
+
 class UrgNode(HlrfNode):
     def __init__(self, **kwargs):
         super().__init__("urg_node", TABLE, **kwargs)
         v = self.p.values
-        self.driver = UrgDriver(
-            self._config(v),
-            logger=_RosLog(self.get_logger()),
-            clock=lambda: self.get_clock().now().nanoseconds * 1e-9,
-        )
-        self.scan_pub = self.create_publisher(LaserScan, "scan", 20)
+        self.scan_pub = self.create_publisher(LaserScan, "scan", SCAN_DEPTH)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._frame_id = v["laser_frame_id"]
-        self._stop = threading.Event()
-        # The driver's blocking serial I/O runs in a thread of its own (it never holds up the
-        # executor); it publishes each scan from there.
-        self._thread = threading.Thread(target=self._run, name="urg_driver", daemon=True)
-        self._thread.start()
+        self._stopping = False
+        self._stats = UrgStats()
+        self._geometry = None
+        self._skew = 0.0
+        self._block = publish_blocker("scan")  # tests only (hlrf_common.faults)
+        self._device = NodeDevice(
+            self,
+            "hlrf_driver.urg_process:serve",
+            lambda: (self._config(self.p.values),),
+            self._on_event,
+            "driver",
+            restart_delay=RESTART_DELAY,
+        )
         self.create_timer(1.0, self._publish_diagnostics)
-        self.get_logger().info(f"urg_node: opening {v['serial_port']}")
+        self.get_logger().info(
+            f"urg_node: opening {v['serial_port']} (I/O in process {self._device.pid})"
+        )
 
     # -- parameters --------------------------------------------------------------------------
 
@@ -188,20 +170,43 @@ class UrgNode(HlrfNode):
         a _RESTART parameter restarts the scan stream (QT, connect, MD)."""
         v = self.p.values
         self._frame_id = v["laser_frame_id"]
-        self.driver.config = self._config(v)
-        if changed & _RESTART:
+        restart = bool(changed & _RESTART)
+        if restart:
             self.get_logger().info(
                 f"parameters {sorted(changed & _RESTART)} changed: restarting the scan stream"
             )
-            self.driver.request_restart()
-
-    # -- scans -------------------------------------------------------------------------------
-
-    def _run(self) -> None:
         try:
-            self.driver.run(self._stop, self._publish)
-        except Exception as e:  # noqa: BLE001 - the driver loop catches everything; belt and braces
-            self.get_logger().fatal(f"driver thread died: {e!r}")
+            self._device.call("configure", self._config(v), restart)
+        except DeviceProcessError as e:
+            self.get_logger().warning(f"driver process not updated: {e}")
+
+    # -- the driver process ------------------------------------------------------------------
+
+    def _on_event(self, ev) -> None:
+        kind = ev[0]
+        if kind == "scan":
+            self._publish(ev[1])
+        elif kind == "stats":
+            _, self._stats, self._geometry, self._skew = ev
+        elif kind == "log":
+            self._log(ev[1], ev[2])
+        elif kind == "__exited__":
+            self._stats.connected = False
+            self._stats.state = "driver process ended"
+
+    def _log(self, level: str, text: str) -> None:
+        # One call site per severity: rclpy refuses a call site whose severity changes.
+        log = self.get_logger()
+        if level == "debug":
+            log.debug(text)
+        elif level == "info":
+            log.info(text)
+        elif level == "warning":
+            log.warning(text)
+        elif level == "fatal":
+            log.fatal(text)
+        else:
+            log.error(text)
 
     def _publish(self, s: ScanOut) -> None:
         g = s.geometry
@@ -218,7 +223,9 @@ class UrgNode(HlrfNode):
         m.ranges = array.array("f", s.ranges.tobytes())
         if s.intensities is not None:
             m.intensities = array.array("f", s.intensities.tobytes())
-        if not self._stop.is_set():
+        if not self._stopping:
+            if self._block is not None:
+                self._block()
             try:
                 self.scan_pub.publish(m)
             except Exception as e:  # noqa: BLE001 - e.g. the context is shutting down
@@ -227,8 +234,8 @@ class UrgNode(HlrfNode):
     # -- diagnostics -------------------------------------------------------------------------
 
     def _publish_diagnostics(self) -> None:
-        st = self.driver.stats
-        g = self.driver.geometry
+        st = self._stats
+        g = self._geometry
         vv = st.identity
         hw = DiagnosticStatus(
             name="urg_node: Hardware Status",
@@ -272,8 +279,10 @@ class UrgNode(HlrfNode):
             "last error status": st.last_status,
             "intensity": st.intensity,
             "clock offset [s]": f"{st.clock_offset:.6f}",
-            "clock skew [ppm]": f"{self.driver.filter.skew * 1e6:.1f}",
+            "clock skew [ppm]": f"{self._skew * 1e6:.1f}",
             "latency [s]": f"{st.latency:.6f}",
+            "driver process": self._device.status(),
+            "driver process restarts": self._device.exits,
         }
         hw.values = [KeyValue(key=k, value=str(v)) for k, v in kv.items()]
         freq = DiagnosticStatus(name="urg_node: Laser Scan", hardware_id=hw.hardware_id)
@@ -300,14 +309,14 @@ class UrgNode(HlrfNode):
     # -- shutdown ----------------------------------------------------------------------------
 
     def on_shutdown(self) -> None:
-        """No more scans: the driver thread ends its loop (close() sends QT)."""
-        self._stop.set()
+        """No more scans published (close() stops the driver process)."""
+        self._stopping = True
 
     def close(self) -> None:
-        """After the executor stopped: stop the stream (QT) and close the port."""
-        self._stop.set()
-        self._thread.join(timeout=5.0)
-        self.driver.close()
+        """After the executor stopped: the driver process stops the stream (QT), closes the
+        port and ends."""
+        self._stopping = True
+        self._device.close(timeout=6.0)
         self.get_logger().info("urg_node: stopped (QT sent, port closed)")
 
 

@@ -27,13 +27,14 @@ from typing import Optional
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from sensor_msgs.msg import JointState
 
-from hlrf_common.device_process import DeviceProcess, DeviceProcessError
+from hlrf_common.device_process import DeviceProcessError
 from hlrf_common.faults import publish_blocker
 from hlrf_common.goals import GoalFailed
 from hlrf_common.lifecycle import HlrfNode
 from hlrf_common.lifecycle import main as run_node
+from hlrf_common.node_device import NodeDevice
 from hlrf_common.params import Param, ParamTable
-from hlrf_common.waits import Interrupted, WaitTimeout, steady_timer
+from hlrf_common.waits import Interrupted, WaitTimeout
 from hlrf_driver.dynamixel_servo import (
     SDK_BAUD_RATES,
     ServoCommError,
@@ -169,19 +170,20 @@ class WristNode(HlrfNode):
         self._gaps = {"late poll": 0, "failed reads": 0, "slow read": 0}
         self._longest_gap = 0.0
         self._last_gap = ""
-        self._device_exits = 0
-        self._restart_timer = None
         self._block = publish_blocker("joint_states")  # tests only (hlrf_common.faults)
         # Depth: 2 s of samples, so a burst sent after a write that blocked reaches a reliable
         # subscriber whole (with 10, a 0.5 s block lost samples from the history).
         self._joint_pub = self.create_publisher(JointState, "joint_states", JOINT_STATES_DEPTH)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
-        self._device = DeviceProcess(
+        self._device = NodeDevice(
+            self,
             "hlrf_driver.servo_process:serve",
-            (self._servo_config(),),
-            DeviceProcess.deliver_to(self, self._on_device),
-            name="wrist-servo",
-        ).start()
+            lambda: (self._servo_config(),),
+            self._on_event,
+            "servo",
+            after_events=self.waits.notify,  # a move judges every sample, notices a lost servo
+            restart_delay=RESTART_DELAY,
+        )
         self.create_timer(1.0, self._publish_diagnostics)
         self.move = self.goal_server(MoveWrist, "move_wrist", self._run_move, policy="preempt")
         self.get_logger().info(
@@ -228,73 +230,55 @@ class WristNode(HlrfNode):
         except DeviceProcessError as e:
             raise ServoCommError(str(e)) from None
 
-    def _on_device(self, events) -> None:
-        """Events from the servo process, in order, in the executor thread."""
+    def _on_event(self, ev) -> None:
         log = self.get_logger()
-        for ev in events:
-            kind = ev[0]
-            if kind == "sample":
-                _, st, wall_ns, self._transactions, self._comm_errors = ev
-                self._state, self._last_good, self._fail_since = st, st.stamp, None
-                self._sample += 1
-                self._publish_joint_state(st, wall_ns)
-            elif kind == "connected":
-                _, ident, hw, held, torque, self._reconnects = ev
-                self._identity, self._hw_error, self._torque = ident, hw, torque
-                self._connected, self._fail_since = True, None
-                if hw:
-                    log.error(
-                        f"servo reports a hardware error: {describe_hardware_error(hw)}; "
-                        "torque stays off (reboot the servo to clear it)"
-                    )
-                log.info(
-                    f"connected: {ident.model_name} (model {ident.model_number}, firmware "
-                    f"{ident.firmware_version}) id {self.p.id} on {self.p.port}; holding at "
-                    f"{held:.4f} rad, torque {'on' if torque else 'off'}"
-                )
-            elif kind == "connect_failed":
-                self._last_error = ev[1]
-                if ev[2]:
-                    log.warning(ev[1])
-            elif kind == "read_failed":
-                self._last_error, self._fail_since = ev[1], ev[2]
-            elif kind == "lost":
-                self._connected = False
-                log.error(ev[1])
-            elif kind == "hardware_error":
-                _, self._hw_error, self._torque = ev
+        kind = ev[0]
+        if kind == "sample":
+            _, st, wall_ns, self._transactions, self._comm_errors = ev
+            self._state, self._last_good, self._fail_since = st, st.stamp, None
+            self._sample += 1
+            self._publish_joint_state(st, wall_ns)
+        elif kind == "connected":
+            _, ident, hw, held, torque, self._reconnects = ev
+            self._identity, self._hw_error, self._torque = ident, hw, torque
+            self._connected, self._fail_since = True, None
+            if hw:
                 log.error(
-                    f"servo hardware error: {describe_hardware_error(self._hw_error)}; torque "
-                    f"{'on' if self._torque else 'off'} (reboot the servo to clear it)"
+                    f"servo reports a hardware error: {describe_hardware_error(hw)}; "
+                    "torque stays off (reboot the servo to clear it)"
                 )
-            elif kind == "gap":
-                _, gap, cause, text = ev
-                self._gaps[cause] += 1
-                self._longest_gap = max(self._longest_gap, gap)
-                self._last_gap = text
-                log.warning(f"gap between joint-state samples: {text}")
-            elif kind == "poll_failed":
-                self._last_error, self._connected = ev[1], False
-                log.error(f"poll failed: {ev[1]}")
-            elif kind == "__exited__":
-                self._device_died(ev[1])
-        self.waits.notify()  # a move judges every sample, and notices a lost servo
-
-    def _device_died(self, code) -> None:
-        self._connected = False
-        if self.shutting_down:
-            return
-        self._device_exits += 1
-        self._last_error = f"the servo process ended (exit code {code})"
-        self.get_logger().error(f"{self._last_error}; starting it again in {RESTART_DELAY} s")
-
-        def restart():
-            self.destroy_timer(self._restart_timer)
-            self._restart_timer = None
-            if not self.shutting_down and not self._device.alive:
-                self._device.start()
-
-        self._restart_timer = steady_timer(self, RESTART_DELAY, restart)
+            log.info(
+                f"connected: {ident.model_name} (model {ident.model_number}, firmware "
+                f"{ident.firmware_version}) id {self.p.id} on {self.p.port}; holding at "
+                f"{held:.4f} rad, torque {'on' if torque else 'off'}"
+            )
+        elif kind == "connect_failed":
+            self._last_error = ev[1]
+            if ev[2]:
+                log.warning(ev[1])
+        elif kind == "read_failed":
+            self._last_error, self._fail_since = ev[1], ev[2]
+        elif kind == "lost":
+            self._connected = False
+            log.error(ev[1])
+        elif kind == "hardware_error":
+            _, self._hw_error, self._torque = ev
+            log.error(
+                f"servo hardware error: {describe_hardware_error(self._hw_error)}; torque "
+                f"{'on' if self._torque else 'off'} (reboot the servo to clear it)"
+            )
+        elif kind == "gap":
+            _, gap, cause, text = ev
+            self._gaps[cause] += 1
+            self._longest_gap = max(self._longest_gap, gap)
+            self._last_gap = text
+            log.warning(f"gap between joint-state samples: {text}")
+        elif kind == "poll_failed":
+            self._last_error, self._connected = ev[1], False
+            log.error(f"poll failed: {ev[1]}")
+        elif kind == "__exited__":
+            self._connected = False
+            self._last_error = self._device.last_exit
 
     def _publish_joint_state(self, st: ServoState, wall_ns: int) -> None:
         msg = JointState()
@@ -353,9 +337,8 @@ class WristNode(HlrfNode):
             "comm errors": self._comm_errors,
             "transactions": self._transactions,
             "reconnects": self._reconnects,
-            "servo process": f"pid {self._device.pid}, "
-            + ("running" if self._device.alive else "not running"),
-            "servo process restarts": self._device_exits,
+            "servo process": self._device.status(),
+            "servo process restarts": self._device.exits,
             f"joint state writes over {SLOW_PUBLISH * 1000:.0f} ms": self._slow_publishes,
             "slowest joint state write (ms)": f"{self._slowest_publish * 1000:.1f}",
             **{
