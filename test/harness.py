@@ -166,8 +166,8 @@ class RosClient:
     def cancel(self, handle, timeout: float = 10.0):
         return self.ec.cancel(handle, timeout)
 
-    def call(self, client, request, timeout: float = 10.0):
-        return self.ec.call(client, request, timeout)
+    def call(self, client, request, timeout: float = 10.0, idempotent: bool = False):
+        return self.ec.call(client, request, timeout, idempotent=idempotent)
 
     def in_executor(self, fn, timeout: float = 10.0):
         return self.ec.run(fn, timeout)

@@ -180,24 +180,14 @@ def _serial_graph(procs, ros, tmp_path, tilt_deg, seed, stamp_latency=0.0):
     ros.node.destroy_subscription(sub)
 
 
-# The serial-sim graph on this 2-core machine sometimes stops /joint_states for 0.25-0.34 s
-# mid-sweep (the emulated servo or the driver stalled; eProsima/Fast-DDS#6535 explained some of
-# it, and UDPv4 did not remove all: see the closing note of issues 8-15). The detector then
-# aborts, naming the gap, which is its job. These tests measure something else (the plane and
-# the latency through the real drivers), so a sweep that aborted for exactly that reason is
-# run once more, and said so; any other failure, or a second gap, fails the test.
-JOINT_GAP = "the /joint_states stream stopped mid-sweep"
-
-
 def _sweep_through_drivers(procs, ros, **goal):
-    from action_msgs.msg import GoalStatus
-
+    """One goal through the real drivers, run once: a joint-state gap fails the test (the DDS
+    stalls behind the old gaps are gone, and the drivers sample in processes of their own;
+    docs/dds.md). wrist_node's gap lines are printed if it reported any."""
     res = Detect(ros, timeout=30.0).run(timeout=120.0, **goal)
-    if res.status != GoalStatus.STATUS_SUCCEEDED and JOINT_GAP in res.result.message:
-        # wrist_node logs each gap with what filled it (late polls, failed reads, a slow read).
-        causes = [ln for ln in procs.logs().splitlines() if "gap between joint-state" in ln]
-        print(f"RETRY after a joint-state gap: {res.result.message}; wrist_node: {causes}")
-        res = Detect(ros, timeout=30.0).run(timeout=120.0, **goal)
+    causes = [ln for ln in procs.logs().splitlines() if "gap between joint-state" in ln]
+    if causes:
+        print("wrist_node reported gaps:", *causes, sep="\n  ")
     return res
 
 

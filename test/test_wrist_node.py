@@ -9,6 +9,7 @@ import subprocess
 import threading
 import time
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.graph
@@ -339,7 +340,7 @@ def test_a_gap_in_the_samples_is_reported_with_its_cause(procs, ros, tmp_path, s
 def _largest_stamp_gap(msgs) -> float:
     t = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in msgs]
     assert t == sorted(t), "joint state stamps out of order"
-    return max(b - a for a, b in zip(t, t[1:]))
+    return float(np.diff(t).max())
 
 
 @pytest.mark.parametrize("how", ["sigstop", "blocked_publish"])

@@ -99,7 +99,10 @@ class _Cell:
         if not cli.wait_for_service(timeout_sec=5.0):
             raise CalibrationFailed("/plane_detector/get_parameters not available")
         resp = self.ec.call(
-            cli, GetParameters.Request(names=["mounting_translation", "mounting_rpy"]), timeout=5.0
+            cli,
+            GetParameters.Request(names=["mounting_translation", "mounting_rpy"]),
+            timeout=5.0,
+            idempotent=True,
         )
         t, rpy = (list(v.double_array_value) for v in resp.values)
         return Mounting(tuple(t), *rpy)
@@ -108,7 +111,10 @@ class _Cell:
         from hlrf_perception.conversions import pose_matrix, pose_msg
 
         t0 = time.monotonic_ns()
-        resp = self.ec.call(self.move, self.MoveTool.Request(pose=pose_msg(pose)), timeout)
+        # An absolute pose: asking twice moves once (idempotent).
+        resp = self.ec.call(
+            self.move, self.MoveTool.Request(pose=pose_msg(pose)), timeout, idempotent=True
+        )
         if not resp.success:
             raise CalibrationFailed(f"/move_tool refused the pose: {resp.message}")
         reached = pose_matrix(resp.pose)

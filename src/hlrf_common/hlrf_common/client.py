@@ -12,13 +12,24 @@ themselves never race: their goals run as coroutines in their executor's one thr
     handle = ec.send_goal(action_client, goal, feedback_callback=fb.append)
     response = ec.get_result(handle, timeout=60)      # GetResult response: .status, .result
     ec.close()
+
+No lost answers (docs/dds.md): every request waits until its server is discovered and matched
+(``server_is_ready`` / ``service_is_ready``) before it is sent, within its timeout; a service
+request marked ``idempotent`` (reading or setting parameters, moving to an absolute pose) whose
+response does not come within ``resend_after`` s is sent once more, and the warning says so.
+A goal request is never sent twice (a second goal would run twice). The server side waits up to
+1 s for a new client's response reader (the Fast DDS profile's ``service`` writer).
 """
 
 from __future__ import annotations
 
+import sys
 import threading
+import time
 
 from .lifecycle import destroy_waitables, make_executor
+
+RESEND_AFTER = 2.0  # s without a response before an idempotent request is sent once more
 
 
 class ClientTimeout(TimeoutError):
@@ -69,12 +80,27 @@ class ExecutorThread:
             raise ClientTimeout(f"no answer from {what} within {timeout} s")
         return fut.result()
 
+    def wait_ready(self, entity, timeout: float, what: str) -> float:
+        """Waits until ``entity`` (an ActionClient or a Client) has its server discovered and
+        matched; the time left of ``timeout``. ClientTimeout when it is not."""
+        ready = entity.server_is_ready if hasattr(entity, "server_is_ready") else None
+        ready = ready or entity.service_is_ready
+        deadline = time.monotonic() + timeout
+        while not self.run(ready):
+            if time.monotonic() >= deadline:
+                raise ClientTimeout(f"{what} is not available (no server within {timeout:g} s)")
+            time.sleep(0.01)
+        return max(0.0, deadline - time.monotonic())
+
     def send_goal(self, action_client, goal, feedback_callback=None, timeout: float = 20.0):
-        """The ClientGoalHandle (accepted or not) of a goal sent in the executor thread."""
+        """The ClientGoalHandle (accepted or not) of a goal sent in the executor thread, once
+        the action server is ready."""
+        what = f"/{action_client._action_name}"
+        left = self.wait_ready(action_client, timeout, what)
         fut = self.run(
             lambda: action_client.send_goal_async(goal, feedback_callback=feedback_callback)
         )
-        return self.wait_future(fut, timeout, f"/{action_client._action_name} (goal response)")
+        return self.wait_future(fut, left, f"{what} (goal response)")
 
     def get_result(self, handle, timeout: float):
         fut = self.run(handle.get_result_async)
@@ -84,9 +110,45 @@ class ExecutorThread:
         fut = self.run(handle.cancel_goal_async)
         return self.wait_future(fut, timeout, "the action server (cancel)")
 
-    def call(self, client, request, timeout: float):
+    def call(
+        self,
+        client,
+        request,
+        timeout: float,
+        idempotent: bool = False,
+        resend_after: float = RESEND_AFTER,
+    ):
+        """The response of ``request``, sent once the service is ready. ``idempotent``: a
+        request whose response has not come within ``resend_after`` s is sent once more (a
+        warning on stderr says so); the first response to either is taken."""
+        what = client.srv_name
+        left = self.wait_ready(client, timeout, what)
         fut = self.run(lambda: client.call_async(request))
-        return self.wait_future(fut, timeout, f"{client.srv_name}")
+        if not idempotent or left <= resend_after:
+            return self.wait_future(fut, left, what)
+        try:
+            return self.wait_future(fut, resend_after, what)
+        except ClientTimeout:
+            pass
+        print(
+            f"[hlrf client] no response from {what} within {resend_after:g} s: sending the "
+            "same (idempotent) request once more",
+            file=sys.stderr,
+            flush=True,
+        )
+        again = self.run(lambda: client.call_async(request))
+        done = {"f": None}
+        both = threading.Event()
+
+        def first(f):
+            if done["f"] is None:
+                done["f"] = f
+            both.set()
+
+        self.run(lambda: (fut.add_done_callback(first), again.add_done_callback(first)))
+        if not both.wait(left - resend_after):
+            raise ClientTimeout(f"no answer from {what} within {left:g} s (sent twice)")
+        return done["f"].result()
 
     def close(self):
         """Destroy the node's action clients in the executor thread (see

@@ -217,7 +217,8 @@ TABLE = ParamTable(
             "joint_timeout",
             1.0,
             "s without any /joint_states while a goal needs them before the "
-            "wrist's driver counts as gone",
+            "wrist's driver counts as gone; also how late a joint state or scan stamped on "
+            "time may arrive (continuous, passive)",
             lo=0.0,
             lo_open=True,
             hi=600.0,
@@ -902,26 +903,34 @@ class PlaneDetector(HlrfNode):
         except ContinuousSweepError as e:
             raise GoalFailed(f"unusable /joint_states: {e}", error="degenerate") from None
 
-    async def _joints_after(self, t_ns, scope, session):
-        """Waits for a joint sample stamped after ``t_ns`` (so every beam before it can be
-        interpolated)."""
+    async def _inputs_after(self, t_ns, scope, session):
+        """Waits for a joint sample and a scan stamped after ``t_ns`` (the end of the motion),
+        so every beam up to it can be placed and no late scan is left out: samples stamped on
+        time may arrive up to joint_timeout late (a driver whose publish blocked sends them in
+        a burst; their stamps, not their arrival, place them)."""
         p = self.p
+
+        def arrived():
+            joint_ok = session.joint is not None and session.joint.stamp_ns > t_ns
+            scan_ok = bool(session.scans) and session.scans[-1].stamp_ns > t_ns
+            return True if joint_ok and scan_ok else None
+
         try:
-            await self.waits.until(
-                lambda: (
-                    True if session.joint is not None and session.joint.stamp_ns > t_ns else None
-                ),
-                p.joint_timeout,
-                "",
-                scope,
-                session.watch_wrist,
-            )
+            await self.waits.until(arrived, p.joint_timeout, "", scope, session.watch_wrist)
         except (Interrupted, PeerLost):
             raise
         except WaitError:
+            missing = [
+                name
+                for name, ok in (
+                    ("/joint_states", session.joint is not None and session.joint.stamp_ns > t_ns),
+                    ("/scan", bool(session.scans) and session.scans[-1].stamp_ns > t_ns),
+                )
+                if not ok
+            ]
             raise GoalFailed(
-                "timeout: no /joint_states stamped after the last scan within "
-                f"{p.joint_timeout:g} s",
+                f"timeout: no {' and no '.join(missing)} stamped after the end of the motion "
+                f"within {p.joint_timeout:g} s (joint_timeout: how late a sample may arrive)",
                 error="timeout",
             ) from None
 
@@ -1002,7 +1011,7 @@ class PlaneDetector(HlrfNode):
                 t_from = t_to
         finally:
             session.on_scan = None
-        await self._joints_after(windows[-1][1], scope, session)
+        await self._inputs_after(windows[-1][1], scope, session)
         joints, rel = self._joint_stream(session)
         pass_scans = [self._scans_between(session, a, b) for a, b in windows]
         latency, estimated, latency_sd, note = p.latency, math.nan, math.nan, ""
@@ -1096,7 +1105,7 @@ class PlaneDetector(HlrfNode):
             ) from None
         finally:
             session.on_scan = None
-        await self._joints_after(t_to, scope, session)
+        await self._inputs_after(t_to, scope, session)
         joints, rel = self._joint_stream(session)
         scans = self._scans_between(session, t_from, t_to)
         sweep, report, asm = self._assemble(scans, joints, rel, plan, p.latency)

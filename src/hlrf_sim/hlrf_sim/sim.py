@@ -256,6 +256,13 @@ class Simulation:
         out[self.spec.amin : self.spec.amax + 1] = self.scan(t_first).mm
         return out
 
+    def set_plate(self, plate: Plate) -> None:
+        """The plate the sensor sees from now on (serial mode: the emulators' process follows
+        what the node's manipulator did)."""
+        with self._lock:
+            self.lrf.plate = plate
+            self.plate_version += 1
+
     def align(self, normal) -> AlignResult:
         with self._lock:
             res = self.manipulator.align(normal)

@@ -33,6 +33,8 @@ from hlrf_perception.geometry import plane_angle
 from .sim import SimConfig, Simulation
 from .wrist import WristLimitError
 
+CATCH_UP = 2.0  # s of scans and joint states a late tick publishes at most (then it resyncs)
+
 _DESCRIPTIONS = {
     "plate_tilt": "plate angle θp (rad) about an axis parallel to x_w",
     "plate_distance": "distance of the plate centre along z_w (m)",
@@ -236,7 +238,7 @@ class SimNode(HlrfNode):
         self._stamp0 = self.get_clock().now()
         self._virtual = 0.0  # simulated seconds since start (realtime false)
         self._vlock = threading.Lock()
-        self._devices = []
+        self._serial = None  # serial mode: the emulated devices' process
         self._move_started = None  # sim time the last MoveWrist goal started (fault injection)
         if self.mode == "serial" and not self.realtime:
             self.get_logger().warn(
@@ -283,8 +285,8 @@ class SimNode(HlrfNode):
     # -- topics mode --------------------------------------------------------------------------
     def _start_topics(self):
         spec = self.sim.spec
-        self.scan_pub = self.create_publisher(LaserScan, "scan", 20)
-        self.joint_pub = self.create_publisher(JointState, "joint_states", 20)
+        self.scan_pub = self.create_publisher(LaserScan, "scan", 80)  # 2 s, like urg_node
+        self.joint_pub = self.create_publisher(JointState, "joint_states", 100)  # 2 s
         self._scan_msg = LaserScan()
         m = self._scan_msg
         m.header.frame_id = self.frame_id
@@ -296,9 +298,15 @@ class SimNode(HlrfNode):
         m.range_min = spec.range_min
         m.range_max = spec.range_max
         period = self.sim.scan_period if self.realtime else float(self.p.fast_period)
+        # Real time: scans and joint states on a fixed schedule of the sim clock. A tick that
+        # comes late (a publish that blocked, a loaded host) publishes every sample that fell
+        # due meanwhile, each for its own time: late, never a gap in the stamps.
+        self._next_scan_end = self.now() + self.sim.scan_period
+        self._joint_period = 1.0 / float(self.p.joint_state_rate)
+        self._next_joint = self.now()
         self.create_timer(period, self._on_scan_timer)
         if self.realtime:
-            self.create_timer(1.0 / float(self.p.joint_state_rate), self._publish_joint_state)
+            self.create_timer(self._joint_period, self._publish_joint_states)
         self.move = self.goal_server(MoveWrist, "move_wrist", self._execute_move, policy="preempt")
         self.get_logger().info(
             f"sim_node (topics): plate θp={math.degrees(self.config.plate_tilt):.3f}° at "
@@ -312,21 +320,38 @@ class SimNode(HlrfNode):
             if not self.realtime:
                 with self._vlock:
                     self._virtual += self.sim.scan_period
-            t_end = self.now()
-            t_first = t_end - (self.sim.spec.num_beams - 1) * self.sim.time_increment
-            reading = self.sim.scan(t_first)
-            m = self._scan_msg
-            m.header.stamp = self.stamp(self.sim.scan_stamps(t_first))
-            m.ranges = array.array("f", reading.ranges.astype(np.float32).tobytes())
-            self.scan_pub.publish(m)
-            if not self.realtime:
-                self._publish_joint_state()
+                self._publish_scan(self.now())
+                self._publish_joint_state(self.now())
+                return
+            now = self.now()
+            if now - self._next_scan_end > CATCH_UP:  # held up for long: no flood, resync
+                self._next_scan_end = now
+            while self._next_scan_end <= now:
+                self._publish_scan(self._next_scan_end)
+                self._next_scan_end += self.sim.scan_period
         except Exception as e:  # never die on a bad tick
             self.get_logger().error(f"scan failed: {e!r}")
 
-    def _publish_joint_state(self):
+    def _publish_scan(self, t_end: float):
+        """The scan whose last beam is measured at ``t_end`` (sim time)."""
+        t_first = t_end - (self.sim.spec.num_beams - 1) * self.sim.time_increment
+        reading = self.sim.scan(t_first)
+        m = self._scan_msg
+        m.header.stamp = self.stamp(self.sim.scan_stamps(t_first))
+        m.ranges = array.array("f", reading.ranges.astype(np.float32).tobytes())
+        self.scan_pub.publish(m)
+
+    def _publish_joint_states(self):
+        """Real time: every joint state due by now, each at its own sample time."""
+        now = self.now()
+        if now - self._next_joint > CATCH_UP:
+            self._next_joint = now
+        while self._next_joint <= now:
+            self._publish_joint_state(self._next_joint)
+            self._next_joint += self._joint_period
+
+    def _publish_joint_state(self, t: float):
         try:
-            t = self.now()
             delay, duration = self.p.fault_joint_pause
             if (
                 duration > 0
@@ -391,8 +416,7 @@ class SimNode(HlrfNode):
             f"move_tool: {response.message}"
         )
         if response.success:
-            self._publish_plane()
-            self._publish_pose()
+            self._plate_moved()
         return response
 
     async def _execute_move(self, goal_handle, scope):
@@ -466,8 +490,7 @@ class SimNode(HlrfNode):
             )
             if res.success:
                 self.get_logger().info(f"align_tool: {res.message}")
-                self._publish_plane()
-                self._publish_pose()
+                self._plate_moved()
             else:
                 self.get_logger().warn(f"align_tool: {res.message}")
         except Exception as e:
@@ -476,26 +499,45 @@ class SimNode(HlrfNode):
 
     # -- serial mode --------------------------------------------------------------------------
     def _start_serial(self):
-        from .serial_devices import open_devices  # needs the emulators of the other modules
+        """The emulated devices run in a process of their own (hlrf_sim.serial_process): a
+        publish of this node that blocks (rclpy keeps the GIL) must not silence them."""
+        from hlrf_common.node_device import NodeDevice
 
-        self._devices, paths = open_devices(self.sim, scip_stamp_latency=self.p.scip_stamp_latency)
-        text = json.dumps(paths)
+        self._serial = NodeDevice(
+            self,
+            "hlrf_sim.serial_process:serve",
+            lambda: (self.config, float(self.p.scip_stamp_latency)),
+            self._on_serial_event,
+            "emulated devices",
+        )
+
+    def _on_serial_event(self, ev):
+        if ev[0] != "paths":
+            return
+        paths = ev[1]
         if self.p.device_file:
             from .pty_device import write_atomic
 
-            write_atomic(self.p.device_file, text + "\n")
+            write_atomic(self.p.device_file, json.dumps(paths) + "\n")
         self.get_logger().info(
-            f"sim_node (serial): lrf on {paths['lrf']}, wrist on {paths['wrist']}"
+            f"sim_node (serial): lrf on {paths['lrf']}, wrist on {paths['wrist']} (process "
+            f"{self._serial.pid})"
             + (f" (written to {self.p.device_file})" if self.p.device_file else "")
         )
 
-    def close(self):
-        for d in self._devices:
+    def _plate_moved(self):
+        """After /align_tool or /move_tool: the truth out, and the emulated sensor told."""
+        self._publish_plane()
+        self._publish_pose()
+        if self._serial is not None:
             try:
-                d.close()
-            except Exception:
-                pass
-        self._devices = []
+                self._serial.call("set_plate", self.sim.plate)
+            except Exception as e:  # noqa: BLE001 - the devices' process restarts by itself
+                self.get_logger().error(f"emulated sensor not told of the new plate: {e}")
+
+    def close(self):
+        if self._serial is not None:
+            self._serial.close()
 
 
 def main(argv=None) -> int:
