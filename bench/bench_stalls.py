@@ -12,6 +12,11 @@
 3. Lost answers: HLRF_BENCH_PROBES (default 100) fresh servers each called the moment it is
    ready (test/fresh_services.py), in both set-ups.
 
+Knobs, to measure one setting: HLRF_BENCH_VARIANT=NAME runs the "hlrf profile" set-up with the
+installed profile changed in one place (VARIANTS below: announce_3s, service_wait_100ms,
+heartbeat_100ms); HLRF_BENCH_PROFILE=FILE with any XML of yours; HLRF_BENCH_SETUP=legacy runs
+part 1 with rmw's own LOCALHOST set-up.
+
 Targets: 0 aborted sweeps, stamp gaps <= 50 ms (2.5 sample periods) and arrival gaps <= 100 ms in
 every graph, idle and loaded; every node seen within 1 s in 20 of 20 tries (profile); no lost
 response (profile).
@@ -91,11 +96,62 @@ def legacy_env() -> dict:
     return env
 
 
+NS = "{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}"
+
+
+def _announce_3s(root):  # Fast DDS's default announcement period
+    for da in root.iter(NS + "discovery_config"):
+        for la in da.findall(NS + "leaseAnnouncement"):
+            da.remove(la)
+
+
+def _service_wait_100ms(root):  # rmw's default wait for a new client's response reader
+    for dw in root.findall(NS + "data_writer"):
+        if dw.get("profile_name") == "service":
+            root.remove(dw)
+
+
+def _heartbeat_100ms(root):  # every writer heartbeats every 100 ms (Fast DDS: 3 s)
+    import xml.etree.ElementTree as ET
+
+    dw = ET.SubElement(root, NS + "data_writer", profile_name="hb", is_default_profile="true")
+    hb = ET.SubElement(ET.SubElement(dw, NS + "times"), NS + "heartbeatPeriod")
+    ET.SubElement(hb, NS + "sec").text = "0"
+    ET.SubElement(hb, NS + "nanosec").text = "100000000"
+
+
+VARIANTS = {
+    "announce_3s": _announce_3s,
+    "service_wait_100ms": _service_wait_100ms,
+    "heartbeat_100ms": _heartbeat_100ms,
+}
+
+
+def _variant_file(path: str, name: str) -> str:
+    """A copy of the profile at ``path`` with the variant ``name`` applied."""
+    import xml.etree.ElementTree as ET
+
+    if name not in VARIANTS:
+        raise SystemExit(f"HLRF_BENCH_VARIANT={name!r}: one of {', '.join(VARIANTS)}")
+    ET.register_namespace("", NS.strip("{}"))
+    tree = ET.parse(path)
+    VARIANTS[name](tree.getroot())
+    out = Path(tempfile.mkdtemp(prefix="hlrf-dds-variant-")) / f"{name}.xml"
+    tree.write(out, xml_declaration=True, encoding="UTF-8")
+    return str(out)
+
+
 def profile_env() -> dict:
     from hlrf_common import dds
 
     env = dict(os.environ)
     dds.apply("localhost", env)
+    other = os.environ.get("HLRF_BENCH_PROFILE")
+    variant = os.environ.get("HLRF_BENCH_VARIANT")
+    if variant:
+        other = _variant_file(other or env["FASTRTPS_DEFAULT_PROFILES_FILE"], variant)
+    if other:
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = env["FASTDDS_DEFAULT_PROFILES_FILE"] = other
     return env
 
 
@@ -339,8 +395,13 @@ def main() -> int:
     from hlrf_fixtures import _claim_domain_id
 
     os.environ["ROS_DOMAIN_ID"] = str(_claim_domain_id())
-    _use(profile_env())
-    print(f"load average at start: {os.getloadavg()[0]:.2f}", flush=True)
+    legacy = os.environ.get("HLRF_BENCH_SETUP") == "legacy"
+    _use(legacy_env() if legacy else profile_env())  # part 1's set-up (here and its graphs)
+    print(
+        f"load average at start: {os.getloadavg()[0]:.2f}; part 1 with "
+        f"{'rmw LOCALHOST (before)' if legacy else os.environ['FASTRTPS_DEFAULT_PROFILES_FILE']}",
+        flush=True,
+    )
     discovery_part()
     lost_answers_part()
     if GRAPHS and SWEEPS:

@@ -51,6 +51,7 @@ SLOW_PUBLISH = 0.05  # s: a joint-state write that took longer is counted in /di
 COMMAND_TIMEOUT = 1.0  # s for one command to the servo process (a transaction takes ms)
 RESTART_DELAY = 1.0  # s before a servo process that died is started again
 JOINT_STATES_DEPTH = 100  # 2 s at 50 Hz
+CONNECT_WAIT = 5.0  # s a goal waits for the first connection (the servo process starting)
 
 
 # -- parameters ------------------------------------------------------------------------------
@@ -410,10 +411,21 @@ class WristNode(HlrfNode):
         if reason:
             raise GoalFailed(f"rejected: {reason}")
         if not self.comm_ok():
-            raise GoalFailed(
-                f"communication lost: servo id {self.p.id} on {self.p.port} "
-                f"is not answering ({self._last_error or 'not connected'})"
-            )
+            # Connecting (the servo process starting, or reconnecting after a loss): a goal
+            # waits for it (CONNECT_WAIT at start, comm_timeout after), then fails.
+            wait = CONNECT_WAIT if self._identity is None else p.comm_timeout
+            try:
+                await self.waits.until(
+                    lambda: True if self.comm_ok() else None, wait, "the servo", scope
+                )
+            except WaitTimeout:
+                raise GoalFailed(
+                    f"communication lost: servo id {self.p.id} on {self.p.port} "
+                    f"is not answering ({self._last_error or 'not connected'}; waited "
+                    f"{wait:g} s)"
+                ) from None
+            except Interrupted as e:
+                raise await self._interrupted(goal_handle, e) from None
         if self._hw_error:
             raise GoalFailed(
                 f"servo hardware error: {describe_hardware_error(self._hw_error)} "
