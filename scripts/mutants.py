@@ -228,9 +228,9 @@ MUTATIONS = (
     Mutation(
         "goal-server-accepts-a-second-goal",
         "src/hlrf_common/hlrf_common/goals.py",
-        '        if self._policy == "reject" and self.busy:\n',
+        '        if self._policy == "reject" and running:\n',
         '        if self._policy == "reject" and False:\n',
-        (T_DET + "test_a_second_goal_while_one_runs_is_rejected_and_the_first_completes",),
+        (T_DET + "test_a_second_goal_while_one_runs_ends_busy_and_the_first_completes",),
         "GoalServer(policy='reject') accepts a goal while another one runs",
     ),
     Mutation(

@@ -68,11 +68,11 @@ def probe(procs, ros, count: int, timeout: float = 3.0, progress=None) -> dict:
 
 
 def summary(r: dict) -> str:
-    w = r["waits"]
-    return (
-        f"{len(r['lost'])} lost of {len(w) + len(r['lost'])}"
-        + (f" ({[i for i in r['lost'] if i in r['served']]} served: responses lost)")
-        * bool(r["lost"])
-        + (f"; ready after median {statistics.median(w) * 1000:.0f} ms, max {max(w) * 1000:.0f} ms")
-        * bool(w)
-    )
+    w, lost = r["waits"], r["lost"]
+    text = f"{len(lost)} lost of {len(w) + len(lost)}"
+    if lost:
+        text += f" ({[i for i in lost if i in r['served']]} served: responses lost)"
+    if w:
+        med, top = statistics.median(w) * 1000, max(w) * 1000
+        text += f"; ready after median {med:.0f} ms, max {top:.0f} ms"
+    return text

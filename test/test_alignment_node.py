@@ -218,13 +218,15 @@ def test_a_failed_detection_and_a_missing_align_tool_abort_with_the_reason(procs
     assert len(res.result.measurements) == 1
 
 
-def test_two_goals_at_once_one_runs_the_other_is_rejected(procs, ros):
+def test_two_goals_at_once_one_runs_the_other_ends_busy(procs, ros):
     from action_msgs.msg import GoalStatus
 
     start(procs, ros, sim={"plate_tilt": R(20.0)})
     al = Align(ros)
     first, second = al.send(ref_deg=5.0), al.send(ref_deg=5.0)
-    assert first.accepted and not second.accepted
+    busy = ros.result(second, 10.0)
+    assert busy.status == GoalStatus.STATUS_ABORTED and busy.result.outcome == "busy"
+    assert bytes(first.goal_id.uuid).hex()[:8] in busy.result.message, busy.result.message
     assert ros.result(first, 150.0).status == GoalStatus.STATUS_SUCCEEDED
 
 

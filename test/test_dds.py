@@ -6,7 +6,6 @@ import os
 from pathlib import Path
 
 import pytest
-
 from fresh_services import probe, summary
 
 pytestmark = pytest.mark.graph

@@ -42,37 +42,38 @@ def ubg_scan(n=682, frame="laser", value=0.8):
 
 
 @pytest.mark.parametrize(
-    "make,reason",
+    "make",
     [
-        (lambda: ubg_scan(n=2000), "size"),
-        (lambda: ubg_scan(n=100_000), "size"),
-        (lambda: ubg_scan(frame=""), "frame"),
-        (lambda: ubg_scan(frame="other_laser"), "frame"),
+        lambda: ubg_scan(n=2000),
+        lambda: ubg_scan(n=100_000),
+        lambda: ubg_scan(frame=""),
+        lambda: ubg_scan(frame="other_laser"),
     ],
     ids=["2000-ranges", "100000-ranges", "empty-frame", "wrong-frame"],
 )
-def test_rogue_scans_are_dropped_and_counted_and_the_plane_stays_right(procs, ros, make, reason):
+def test_rogue_scans_from_a_second_publisher_end_the_goal_as_a_conflict(procs, ros, make):
+    """A second /scan publisher, even of malformed scans the checks would drop: one sensor,
+    one source; the goal ends as a conflict naming /scan and both publishers, never a plane."""
     from action_msgs.msg import GoalStatus
 
     start_graph(procs, ros, sim_params={"plate_tilt": R(20.0), "seed": 1})
-    truth = true_plane(ros)
     rogue_scans(ros, make)
     res = Detect(ros).run(step_deg=30.0)
     r = res.result
-    assert res.status == GoalStatus.STATUS_SUCCEEDED, r.message
-    assert error_deg(r.plane, truth) < bound(MEAN_ERR_30DEG_300)
-    assert r.scans_dropped > 0
-    assert any(line.startswith(f"scan {reason}: ") for line in r.drop_reasons), r.drop_reasons
-    assert f"{reason} " in r.message  # "N scans dropped (size N)"
+    assert res.status == GoalStatus.STATUS_ABORTED and not r.success, r.message
+    assert r.error == "conflict", r.message
+    assert "/scan" in r.message and "more than one publisher" in r.message, r.message
+    assert "/sim_node" in r.message and "/hlrf_test_client" in r.message, r.message
 
 
-def test_joint_states_stamped_hours_ahead_are_dropped_not_obeyed(procs, ros):
+def test_joint_states_from_a_second_publisher_stamped_hours_ahead_are_a_conflict(procs, ros):
+    """A second source of the wrist joint (here stamped hours ahead, so dropped as well): the
+    goal ends as a conflict naming /joint_states, never a plane."""
     from action_msgs.msg import GoalStatus
     from builtin_interfaces.msg import Time
     from sensor_msgs.msg import JointState
 
     start_graph(procs, ros, sim_params={"plate_tilt": R(10.0), "seed": 2})
-    truth = true_plane(ros)
     pub = ros.node.create_publisher(JointState, "joint_states", 10)
 
     def tick():
@@ -85,9 +86,31 @@ def test_joint_states_stamped_hours_ahead_are_dropped_not_obeyed(procs, ros):
     ros.in_executor(lambda: ros.node.create_timer(0.01, tick))
     res = Detect(ros).run(step_deg=30.0)
     r = res.result
+    assert res.status == GoalStatus.STATUS_ABORTED and r.error == "conflict", r.message
+    assert "/joint_states" in r.message and "more than one publisher" in r.message, r.message
+
+
+def test_joint_states_of_other_joints_from_another_publisher_are_fine(procs, ros):
+    """A cell's robot driver publishes its own joints on /joint_states too: a second publisher
+    that does not name the wrist joint is no conflict, and the plane is right."""
+    from action_msgs.msg import GoalStatus
+    from sensor_msgs.msg import JointState
+
+    start_graph(procs, ros, sim_params={"plate_tilt": R(10.0), "seed": 2})
+    truth = true_plane(ros)
+    pub = ros.node.create_publisher(JointState, "joint_states", 10)
+
+    def tick():
+        m = JointState()
+        m.header.stamp = ros.node.get_clock().now().to_msg()
+        m.name, m.position, m.velocity = ["shoulder", "elbow"], [0.1, 0.2], [0.0, 0.0]
+        pub.publish(m)
+
+    ros.in_executor(lambda: ros.node.create_timer(0.01, tick))
+    res = Detect(ros).run(step_deg=30.0)
+    r = res.result
     assert res.status == GoalStatus.STATUS_SUCCEEDED, r.message
     assert error_deg(r.plane, truth) < bound(MEAN_ERR_30DEG_300)
-    assert any(line.startswith("joint_states stamp_future: ") for line in r.drop_reasons)
 
 
 def test_a_sweep_with_most_beams_lost_is_refused_as_unsound(procs, ros):
@@ -104,20 +127,14 @@ def test_a_sweep_with_most_beams_lost_is_refused_as_unsound(procs, ros):
 
 
 def test_a_flood_of_all_nan_scans_never_yields_a_wrong_success(procs, ros):
+    """All-NaN scans at 200 Hz from a second /scan publisher: a conflict, never a plane."""
     from action_msgs.msg import GoalStatus
 
     start_graph(procs, ros, sim_params={"plate_tilt": R(20.0), "seed": 3})
-    truth = true_plane(ros)
     rogue_scans(ros, lambda: ubg_scan(value=math.nan), rate=200.0)
     res = Detect(ros).run(step_deg=30.0)
     r = res.result
-    if res.status == GoalStatus.STATUS_SUCCEEDED:
-        # The sim's scans happened to follow most settles: then the plane must be right.
-        assert error_deg(r.plane, truth) < bound(MEAN_ERR_30DEG_300)
-    else:
-        # Too few points for any fit (degenerate), or a fit the checks refuse (unsound).
-        assert r.error in ("unsound", "degenerate"), r.message
-        assert "beams aimed" in r.message or "scans gave at least" in r.message, r.message
+    assert res.status == GoalStatus.STATUS_ABORTED and r.error == "conflict", r.message
 
 
 # ---------------------------------------------------------------------------------------------

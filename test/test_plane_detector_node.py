@@ -216,7 +216,9 @@ def test_cancel_stops_the_sweep_and_leaves_the_wrist(procs, ros):
     assert joints[-1].position[0] == pytest.approx(stopped_at, abs=1e-6)  # and it stays there
 
 
-def test_a_second_goal_while_one_runs_is_rejected_and_the_first_completes(procs, ros):
+def test_a_second_goal_while_one_runs_ends_busy_and_the_first_completes(procs, ros):
+    """The second goal ends at once, aborted with error "busy" and a message naming the running
+    goal (a goal response cannot carry a reason); the first is not disturbed."""
     from action_msgs.msg import GoalStatus
 
     start_graph(procs, ros)
@@ -224,7 +226,10 @@ def test_a_second_goal_while_one_runs_is_rejected_and_the_first_completes(procs,
     first = det.send(step_deg=60.0)
     assert first.accepted
     second = det.send(step_deg=60.0)
-    assert not second.accepted
+    busy = det.result(second, timeout=10.0)
+    assert busy.status == GoalStatus.STATUS_ABORTED and not busy.result.success
+    assert busy.result.error == "busy", busy.result.message
+    assert bytes(first.goal_id.uuid).hex()[:8] in busy.result.message, busy.result.message
     res = det.result(first)
     assert res.status == GoalStatus.STATUS_SUCCEEDED, res.result.message
     # Free again afterwards.

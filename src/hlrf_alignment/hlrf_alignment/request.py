@@ -8,6 +8,7 @@ import math
 from dataclasses import dataclass
 
 MAX_ITERATIONS = 100
+MIN_WRIST_STEP = 1e-3  # rad, as plane_detector's wrist_step parameter (a goal below it is refused)
 
 
 class GoalError(ValueError):
@@ -63,6 +64,10 @@ def check_align_goal(goal, d: AlignDefaults, methods) -> AlignRequest:
     step = _finite_nonneg("wrist_step", goal.wrist_step)
     if step > 2 * math.pi:
         raise GoalError(f"wrist_step = {step!r} rad is above 2 pi")
+    if 0.0 < step < MIN_WRIST_STEP:
+        raise GoalError(
+            f"wrist_step = {step!r} rad is below the smallest step {MIN_WRIST_STEP:g} rad"
+        )
     step = step or d.wrist_step
     cap = _finite_nonneg("max_correction", goal.max_correction)
     if cap > d.max_correction:

@@ -21,7 +21,17 @@ from pathlib import Path
 from hlrf_perception.continuous import ContinuousSweepAssembler, joint_stream_of
 from hlrf_perception.estimators import METHODS, fit_plane
 from hlrf_perception.geometry import GeometryError, Mounting, angle_between_normals
-from hlrf_perception.inputs import NS, StampWindow, check_joint, check_scan, scan_data, stamp_ns
+from hlrf_perception.inputs import (
+    NS,
+    JointLimits,
+    JointStreamCheck,
+    StampWindow,
+    StreamCheck,
+    check_joint,
+    check_scan,
+    scan_data,
+    stamp_ns,
+)
 from hlrf_perception.soundness import SoundnessRules, check_plane
 from hlrf_perception.sweep import SweepAssembler, SweepError
 
@@ -52,7 +62,11 @@ class DetectConfig:
     settle_velocity: float = 0.01
     settle_time: float = 0.0
     stamp_max_age: float = 2.0
-    stamp_max_future: float = 0.5
+    stamp_max_future: float = StampWindow.max_future
+    joint_max_velocity: float = JointLimits.max_velocity
+    joint_max_acceleration: float = JointLimits.max_acceleration
+    joint_velocity_tolerance: float = JointLimits.velocity_tolerance
+    joint_position_noise: float = JointLimits.position_noise
     latency: float = 0.0
     max_joint_gap: float = 0.25
     min_points: int = 30
@@ -62,6 +76,8 @@ class DetectConfig:
     min_valid_fraction: float = SoundnessRules.min_valid_fraction
     min_eigen_ratio: float = SoundnessRules.min_eigen_ratio
     min_inlier_fraction: float = SoundnessRules.min_inlier_fraction
+    min_rms: float = SoundnessRules.min_rms
+    max_dropped_fraction: float = SoundnessRules.max_dropped_fraction
     # detect's own
     scan_topic: str = "/scan"
     joint_topic: str = "/joint_states"
@@ -81,6 +97,10 @@ class DetectConfig:
         "settle_time",
         "stamp_max_age",
         "stamp_max_future",
+        "joint_max_velocity",
+        "joint_max_acceleration",
+        "joint_velocity_tolerance",
+        "joint_position_noise",
         "latency",
         "max_joint_gap",
         "min_points",
@@ -90,6 +110,8 @@ class DetectConfig:
         "min_valid_fraction",
         "min_eigen_ratio",
         "min_inlier_fraction",
+        "min_rms",
+        "max_dropped_fraction",
     )
 
     def mounting(self) -> Mounting:
@@ -101,6 +123,14 @@ class DetectConfig:
 
     def window(self) -> StampWindow:
         return StampWindow(self.stamp_max_age, self.stamp_max_future)
+
+    def joint_limits(self) -> JointLimits:
+        return JointLimits(
+            self.joint_max_velocity,
+            self.joint_max_acceleration,
+            self.joint_velocity_tolerance,
+            self.joint_position_noise,
+        )
 
     def with_params_file(self, path) -> "DetectConfig":
         """The ``plane_detector: ros__parameters:`` values of a ROS 2 parameter file."""
@@ -202,6 +232,8 @@ def load_inputs(bag: Bag, cfg: DetectConfig) -> Inputs:
     joints, scans, truth, dropped, done = [], [], [], {}, []
     succeeded = set()
     window = cfg.window()
+    # the detector's stream checks too (stamps in order, a motion the wrist can make)
+    joint_check, scan_order = JointStreamCheck(cfg.joint_limits()), StreamCheck()
     topics = {cfg.scan_topic, cfg.joint_topic, cfg.truth_topic, cfg.move_status_topic}
     for order, m in enumerate(bag.messages):
         if m.topic not in topics or m.topic not in bag.topics:
@@ -226,6 +258,10 @@ def load_inputs(bag: Bag, cfg: DetectConfig) -> Inputs:
                 m.log_time,
                 window,
             )
+            if sample is not None:
+                drop = joint_check.check(sample)
+                if drop is not None:
+                    sample = None
             if drop is not None:
                 key = f"joint_states: {drop[0]}"
                 dropped[key] = dropped.get(key, 0) + 1
@@ -235,6 +271,8 @@ def load_inputs(bag: Bag, cfg: DetectConfig) -> Inputs:
         elif m.topic == cfg.scan_topic and hasattr(msg, "ranges"):
             scan = scan_data(msg)
             drop = check_scan(scan, cfg.laser_frame, m.log_time, window)
+            if drop is None:
+                drop = scan_order.check(scan.stamp_ns)
             if drop is not None:
                 key = f"scan: {drop[0]}"
                 dropped[key] = dropped.get(key, 0) + 1

@@ -293,19 +293,40 @@ def _statistics(c: _Cursor) -> Statistics:
     return Statistics(*vals, counts)
 
 
+# The largest chunk this reader inflates (bytes). rosbag2 and the mcap writers make chunks of
+# 1-4 MiB; a chunk that declares more, or inflates beyond what it declares, is damage: a 49 KB
+# zstd chunk that inflated to 1.5 GiB used 3.2 GB of memory in every verb before this bound.
+MAX_CHUNK_BYTES = 64 << 20
+
+
 def _decompress(comp: str, raw, usize: int) -> bytes:
+    """The chunk's records, never more than its declared ``usize`` bytes (nor
+    MAX_CHUNK_BYTES): decompression stops one byte past it and the chunk is bad."""
     if comp == "":
         return bytes(raw)
+    if usize > MAX_CHUNK_BYTES:
+        raise _Bad(
+            f"the chunk declares {usize} bytes uncompressed, more than the {MAX_CHUNK_BYTES} this "
+            "reader inflates"
+        )
     try:
         if comp == "zstd":
-            return zstd.decompress(bytes(raw))
-        if comp == "lz4":
+            d = zstd.ZstdDecompressor()
+            out = d.decompress(bytes(raw), max_length=usize + 1)
+        elif comp == "lz4":
             import lz4.frame
 
-            return lz4.frame.decompress(bytes(raw))
+            d = lz4.frame.LZ4FrameDecompressor()
+            out = d.decompress(bytes(raw), max_length=usize + 1)
+        else:
+            raise _Bad(f"unknown chunk compression {comp!r}")
+    except _Bad:
+        raise
     except Exception as e:  # noqa: BLE001 - every codec has its own error types
         raise _Bad(f"{comp} decompression failed: {type(e).__name__}: {e}") from None
-    raise _Bad(f"unknown chunk compression {comp!r}")
+    if len(out) > usize:
+        raise _Bad(f"decompresses beyond the {usize} bytes the chunk declares (stopped there)")
+    return out
 
 
 # -- the scan -------------------------------------------------------------------------------

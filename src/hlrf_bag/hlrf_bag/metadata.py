@@ -53,6 +53,11 @@ _Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml's parser when
 
 
 def _load(text: str):
+    """Untrusted YAML (libyaml's safe parser): anchors and aliases refused (alias bombs)."""
+    from hlrf_common.safe_yaml import has_aliases
+
+    if has_aliases(text):
+        raise yaml.YAMLError("YAML anchors and aliases are not allowed here")
     return yaml.load(text, Loader=_Loader)  # noqa: S506 - a safe loader
 
 
@@ -196,7 +201,7 @@ def parse_qos_profiles(value, where: str = "offered_qos_profiles") -> list[QosPr
         try:
             value = _load(value)
         except yaml.YAMLError as e:
-            raise MetadataError(f"{where}: not YAML: {e}") from None
+            raise MetadataError(f"{where}: not YAML: {str(e)[:120]}") from None
         if value is None:
             return []
     if not isinstance(value, list):
@@ -311,12 +316,18 @@ def _int(v, where: str) -> int:
     return v
 
 
+MAX_METADATA_BYTES = 16 << 20  # a metadata.yaml of thousands of topics is well under 1 MiB
+
+
 def parse(text: str, where: str = "metadata.yaml") -> BagMetadata:
-    """A metadata document of any version 1-9, normalized; MetadataError names the bad field."""
+    """A metadata document of any version 1-9, normalized; MetadataError names the bad field.
+    Untrusted: anchors and aliases are refused (an alias bomb made ``info`` print 722 MB)."""
+    from hlrf_common.safe_yaml import short
+
     try:
         doc = _load(text)
     except yaml.YAMLError as e:
-        raise MetadataError(f"{where}: not YAML: {e}") from None
+        raise MetadataError(f"{where}: not YAML: {short(e, 120)}") from None
     info = _get(doc, "rosbag2_bagfile_information", where, dict)
     w = f"{where}: rosbag2_bagfile_information"
     version = _int(_get(info, "version", w), f"{w}.version")
@@ -346,12 +357,14 @@ def parse(text: str, where: str = "metadata.yaml") -> BagMetadata:
             )
         )
     paths = _get(info, "relative_file_paths", w, list)
+    for rp in paths:
+        _inside_bag(str(rp), f"{w}.relative_file_paths")
     files = []
     for i, f in enumerate(info.get("files") or []):
         fw = f"{w}.files[{i}]"
         files.append(
             {
-                "path": _get(f, "path", fw, str),
+                "path": _inside_bag(_get(f, "path", fw, str), fw + ".path"),
                 "starting_time_ns": _int(
                     _get(_get(f, "starting_time", fw, dict), "nanoseconds_since_epoch", fw), fw
                 ),
@@ -375,15 +388,30 @@ def parse(text: str, where: str = "metadata.yaml") -> BagMetadata:
     )
 
 
+def _inside_bag(rel: str, where: str) -> str:
+    """A storage file's path as metadata names it: relative, inside the bag directory (no
+    "..", no absolute path). ``recover --force`` once rewrote ../victim_dir/precious.mcap."""
+    p = Path(rel)
+    if not rel or p.is_absolute() or ".." in p.parts:
+        raise MetadataError(
+            f"{where}: {rel!r} is not a file inside the bag directory (a relative path without "
+            "'..')"
+        )
+    return rel
+
+
 def read(bag_dir) -> BagMetadata | None:
-    """``bag_dir/metadata.yaml`` parsed, or None when there is none."""
+    """``bag_dir/metadata.yaml`` parsed (at most MAX_METADATA_BYTES), or None when there is
+    none."""
+    from hlrf_common.safe_yaml import YamlInputError, read_bounded
+
     path = Path(bag_dir) / "metadata.yaml"
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
+    if not path.exists():
         return None
-    except (OSError, UnicodeDecodeError) as e:
-        raise MetadataError(f"{path}: cannot read: {e}") from None
+    try:
+        text = read_bounded(path, MAX_METADATA_BYTES)
+    except YamlInputError as e:
+        raise MetadataError(f"cannot read {e}") from None
     return parse(text, str(path))
 
 

@@ -16,6 +16,8 @@
     answered once by each peer; when that answer is lost the joiner waits for the peer's next
     periodic announcement: a fresh participant saw its server after a median 2.1 s (max 2.9 s)
     with 3 s, 0.34 s (0.49 s) with 0.5 s and 0.13 s (0.35 s) with 0.25 s.
+  * A participant that stops announcing (a killed node) is forgotten after 5 s (Fast DDS: 20 s),
+    so a goal is not sent to a dead driver's server for long (test_trust.py).
   * A service waits up to 1 s (rmw's default: 100 ms) for a new client's response reader to be
     matched before it sends the response (ros2/rmw_fastrtps#704, the profile named "service");
     with 100 ms, 1 response in 200 calls to fresh servers was dropped ("client will not receive
@@ -41,6 +43,10 @@
       </userTransports>
       <builtin>
         <discovery_config>
+          <leaseDuration>
+            <sec>5</sec>
+            <nanosec>0</nanosec>
+          </leaseDuration>
           <leaseAnnouncement>
             <sec>0</sec>
             <nanosec>250000000</nanosec>

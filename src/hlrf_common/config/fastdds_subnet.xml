@@ -12,6 +12,10 @@
       <builtinTransports>UDPv4</builtinTransports>
       <builtin>
         <discovery_config>
+          <leaseDuration>
+            <sec>5</sec>
+            <nanosec>0</nanosec>
+          </leaseDuration>
           <leaseAnnouncement>
             <sec>0</sec>
             <nanosec>250000000</nanosec>

@@ -5,7 +5,9 @@
 * the goal runs as a coroutine ``async def run(goal_handle, scope) -> Result`` on the node's
   single-threaded executor; it waits with :class:`hlrf_common.waits.Waits` under ``scope``;
 * ``policy="reject"``: one goal at a time; a goal that arrives while one is accepted or running
-  is rejected (decided in the goal callback, so two goals sent at once cannot both be accepted);
+  is accepted and ended at once, aborted with ``error``/``outcome`` "busy" and a message naming
+  the running goal (a goal response cannot carry a reason; decided as it is accepted, so two
+  goals sent at once cannot both run);
   ``policy="preempt"``: a new goal interrupts the running one (which ends "preempted by a newer
   goal") and starts when it has ended (a wrist move);
 * cancel interrupts the goal's scope; the goal ends canceled with the result ``run`` had so far;
@@ -19,6 +21,7 @@ Every result type used here has ``bool success`` and ``string message``.
 
 from __future__ import annotations
 
+import time
 import traceback
 from typing import Awaitable, Callable
 
@@ -56,10 +59,12 @@ def _error_code(exc: Exception) -> str:
 
 
 class _Goal:
-    __slots__ = ("handle", "scope", "done", "partial")
+    __slots__ = ("handle", "scope", "done", "partial", "refusal", "started")
 
     def __init__(self, handle, scope):
         self.handle, self.scope, self.done, self.partial = handle, scope, False, {}
+        self.refusal = ""  # "busy: ..." for a goal accepted only to be ended at once
+        self.started = time.monotonic()
 
 
 class GoalServer:
@@ -117,9 +122,6 @@ class GoalServer:
         if self._closing:
             log.warning(f"rejecting /{self._name} goal: {self._closing_reason}")
             return GoalResponse.REJECT
-        if self._policy == "reject" and self.busy:
-            log.warning(f"rejecting /{self._name} goal: another goal is accepted or running")
-            return GoalResponse.REJECT
         if self._precheck is not None:
             reason = self._precheck(request)
             if reason:
@@ -130,7 +132,15 @@ class GoalServer:
 
     def _on_accepted(self, goal_handle) -> None:
         g = _Goal(goal_handle, self._waits.scope())
-        if self._policy == "preempt":
+        running = [o for o in self._goals.values() if not o.done and not o.refusal]
+        if self._policy == "reject" and running:
+            o = running[0]
+            g.refusal = (
+                f"busy: goal {bytes(o.handle.goal_id.uuid).hex()[:8]} has been running for "
+                f"{time.monotonic() - o.started:.1f} s; one goal at a time (wait for its "
+                "result, or cancel it)"
+            )
+        elif self._policy == "preempt":
             for other in self._goals.values():
                 if not other.done:
                     other.scope.interrupt(Interrupted("preempted", "preempted by a newer goal"))
@@ -152,6 +162,8 @@ class GoalServer:
         result = None
         outcome, message = "abort", ""
         try:
+            if g.refusal:
+                raise GoalFailed(g.refusal, error="busy", outcome="busy")
             if self._policy == "preempt":
                 # The goal this one preempted must be finished (its hardware stopped) first.
                 await self._waits.until(
@@ -208,7 +220,7 @@ class GoalServer:
     def _failed(self, message: str, fields: dict, error: str):
         r = self._type.Result()
         for k, v in fields.items():
-            if k == "error" and not hasattr(r, "error"):
+            if k in ("error", "outcome") and not hasattr(r, k):
                 continue
             try:
                 setattr(r, k, v)

@@ -539,6 +539,28 @@ def passive_window(samples, lo: float, hi: float, tol: float):
     return None
 
 
+def stream_gap(stamps_ns, t_from_ns: int, t_to_ns: int) -> tuple[float, int]:
+    """The longest interval without a sample over ``[t_from_ns, t_to_ns]`` (s), and where it
+    began (ns): the gaps between consecutive stamps (sorted) that overlap the window, and the
+    window's own edges to the first and last sample. A joint stream that stopped for longer
+    than max_joint_gap fails a sweep whether or not a beam fell inside the gap (a detector that
+    was itself held up lost the samples from its queue: the gap shows in the stamps)."""
+    t = np.sort(np.asarray(list(stamps_ns), dtype=np.int64))
+    if t.size == 0:
+        return (t_to_ns - t_from_ns) * 1e-9, int(t_from_ns)
+    edges = np.concatenate(([t_from_ns], t[(t > t_from_ns) & (t < t_to_ns)], [t_to_ns]))
+    # the samples just outside the window bound its edge intervals
+    before = t[t <= t_from_ns]
+    after = t[t >= t_to_ns]
+    if before.size:
+        edges[0] = before[-1]
+    if after.size:
+        edges[-1] = after[0]
+    d = np.diff(edges)
+    i = int(np.argmax(d))
+    return float(d[i]) * 1e-9, int(edges[i])
+
+
 def scans_in_window(scans, t_from_ns: int, t_to_ns: int) -> list:
     """The scans (inputs.ScanData) whose first beam is at or after ``t_from_ns`` and whose last
     beam is at or before ``t_to_ns``, in their order (plane_detector's continuous and passive

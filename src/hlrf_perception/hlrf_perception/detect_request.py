@@ -36,6 +36,8 @@ class DetectDefaults:
     passive_timeout: float
     max_timeout: float = 600.0
     end_tolerance: float = END_TOLERANCE
+    min_step: float = 1e-3  # rad: the smallest wrist_step (the parameter's own floor)
+    max_stops: int = 1000  # stops one stop_and_go goal may ask for (0.3 deg over 300 deg)
 
 
 @dataclass
@@ -108,6 +110,8 @@ def plan_detection(goal, d: DetectDefaults, methods) -> DetectPlan:
         raise GoalError(
             f"wrist_step = {_deg(step)} must be > 0 (or 0 for the default {_deg(d.wrist_step)})"
         )
+    if 0.0 < step < d.min_step:
+        raise GoalError(f"wrist_step = {_deg(step)} is below the smallest step {_deg(d.min_step)}")
     step = step or d.wrist_step
 
     velocity = _finite("velocity", goal.velocity)
@@ -130,6 +134,12 @@ def plan_detection(goal, d: DetectDefaults, methods) -> DetectPlan:
 
     stops = None
     if mode == "stop_and_go":
+        n = math.floor((end - start + d.end_tolerance) / step) + 1  # as plan_wrist_angles
+        if n > d.max_stops:
+            raise GoalError(
+                f"wrist_step = {_deg(step)} over {_deg(start)}..{_deg(end)} gives {n} stops, "
+                f"more than {d.max_stops} (max_stops)"
+            )
         try:
             stops = plan_wrist_angles(start, end, step, d.lower, d.upper, d.end_tolerance)
         except SweepError as e:  # already checked above; kept as a guard

@@ -84,6 +84,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hlrf_common.safe_yaml import short
+
 from .fit_common import tangent_basis
 from .geometry import (
     GeometryError,
@@ -1242,7 +1244,9 @@ def _floats(value, shape, key: str, path) -> np.ndarray:
     try:
         a = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise MountingFileError(f"{path}: {key!r} must be numbers, got {value!r}") from None
+        raise MountingFileError(
+            f"{path}: {key!r} must be numbers, got {short(repr(value), 60)}"
+        ) from None
     if a.shape != shape:
         raise MountingFileError(f"{path}: {key!r} must have shape {shape}, got {a.shape}")
     if not np.isfinite(a).all():
@@ -1255,7 +1259,9 @@ def mounting_from_dict(d, path="<dict>") -> MountingCalibration:
         raise MountingFileError(f"{path}: a mounting file holds a mapping, got {type(d).__name__}")
     fmt = _field(d, "format", path)
     if fmt != MOUNTING_FILE_FORMAT:
-        raise MountingFileError(f"{path}: format {fmt!r} is not {MOUNTING_FILE_FORMAT!r}")
+        raise MountingFileError(
+            f"{path}: format {short(repr(fmt), 60)} is not {MOUNTING_FILE_FORMAT!r}"
+        )
     t = _floats(_field(d, "translation", path), (3,), "translation", path)
     rpy = _floats(_field(d, "rpy", path), (3,), "rpy", path)
     cov = _floats(_field(d, "covariance", path), (6, 6), "covariance", path)
@@ -1266,7 +1272,7 @@ def mounting_from_dict(d, path="<dict>") -> MountingCalibration:
         beams = int(d.get("beams", 0))
         rms = float(_field(d, "rms_residual", path))
     except (TypeError, ValueError) as e:
-        raise MountingFileError(f"{path}: bad number: {e}") from None
+        raise MountingFileError(f"{path}: bad number: {short(e, 80)}") from None
     unobs = d.get("unobservable", []) or []
     if not isinstance(unobs, list):
         raise MountingFileError(f"{path}: 'unobservable' must be a list of names")
@@ -1301,16 +1307,16 @@ def write_mounting_file(path, cal: MountingCalibration) -> None:
     Path(path).write_text(text)
 
 
+MOUNTING_FILE_MAX_BYTES = 64 * 1024  # a mounting file is ~1 KB
+
+
 def read_mounting_file(path) -> MountingCalibration:
-    """Reads a mounting file; MountingFileError names what is missing or wrong."""
-    import yaml
+    """Reads a mounting file (untrusted: at most 64 KiB, UTF-8, YAML without aliases);
+    MountingFileError names in one line what is missing or wrong."""
+    from hlrf_common.safe_yaml import YamlInputError, load, read_bounded
 
     try:
-        text = Path(path).read_text()
-    except OSError as e:
-        raise MountingFileError(f"{path}: cannot read: {e.strerror or e}") from None
-    try:
-        d = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        raise MountingFileError(f"{path}: not valid YAML: {e}") from None
+        d = load(read_bounded(path, MOUNTING_FILE_MAX_BYTES), str(path))
+    except YamlInputError as e:
+        raise MountingFileError(str(e)) from None
     return mounting_from_dict(d, path)

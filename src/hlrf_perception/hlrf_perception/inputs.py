@@ -15,12 +15,20 @@ Rules for a LaserScan (REP 117, sensor_msgs/LaserScan):
 * ``frame``: header.frame_id is the configured LRF frame (an empty frame is refused);
 * ``stamp_future`` / ``stamp_old``: the stamp is at most ``max_future`` s ahead of the node's
   clock and at most ``max_age`` s behind it;
-* ``ranges``: NaN, +inf and -inf are the REP 117 codes for no reading and are allowed; finite
-  values must not be negative (no sensor reports a negative distance).
+* ``ranges``: NaN, +inf and -inf are the REP 117 codes for no reading: allowed, and each such
+  beam is left out on its own (never the whole scan); finite values must not be negative (no
+  sensor reports a negative distance);
+* ``stamp_order`` (:class:`StreamCheck`): a scan stamped at or before the previous one.
 
 Rules for a JointState: position/velocity arrays no longer than the name array (velocity may be
 empty), the joint present with a finite position (``joint_missing`` / ``arrays`` /
-``nonfinite``), the stamp plausible as for scans.
+``nonfinite``), the stamp plausible as for scans; then, against the previous sample
+(:class:`JointStreamCheck`): stamps strictly increasing (``stamp_order``) and a motion the wrist
+can make (``implausible``): no faster than ``max_velocity``, no velocity change beyond
+``max_acceleration``, the reported velocity consistent with the position change.
+
+Sources (:class:`SequenceCheck`): the publication sequence numbers of one publisher only grow;
+one that goes back means a second publisher (or a restarted one) on the topic.
 """
 
 from __future__ import annotations
@@ -66,7 +74,7 @@ class StampWindow:
     clock (s)."""
 
     max_age: float = 2.0
-    max_future: float = 0.5
+    max_future: float = 0.05  # the clock tolerance between the drivers' hosts and this one
 
 
 def check_stamp(
@@ -115,9 +123,9 @@ def check_scan(
         return s
     r = scan.ranges
     with np.errstate(invalid="ignore"):
-        negative = np.count_nonzero(r < 0.0)
+        negative = np.count_nonzero(np.isfinite(r) & (r < 0.0))  # -inf is REP 117's "too near"
     if negative:
-        return "ranges", f"{negative} negative ranges"
+        return "ranges", f"{negative} negative finite ranges"
     return None
 
 
@@ -152,6 +160,97 @@ def check_joint(
     if s is not None:
         return None, s
     return JointSample(int(stamp_ns), pos, vel), None
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """What a wrist joint can do (the plausibility checks of :class:`JointStreamCheck`)."""
+
+    max_velocity: float = 10.0  # rad/s, any sample and any position change
+    max_acceleration: float = 200.0  # rad/s^2
+    velocity_tolerance: float = 0.5  # rad/s: reported vs implied by the position change
+    position_noise: float = 0.002  # rad: a position reading's own noise (an encoder tick)
+
+
+class JointStreamCheck:
+    """Successive samples of one joint: ``check(sample)`` is None for a plausible sample (it
+    becomes the reference of the next) or ``(reason_key, text)`` to drop it."""
+
+    def __init__(self, limits: JointLimits = JointLimits()):
+        self.limits = limits
+        self.last: JointSample | None = None
+
+    def check(self, s: JointSample) -> tuple[str, str] | None:
+        lim, last = self.limits, self.last
+        if abs(s.velocity) > lim.max_velocity:
+            return "implausible", (
+                f"velocity {s.velocity:.3f} rad/s beyond the wrist's {lim.max_velocity:g} rad/s"
+            )
+        if last is not None:
+            dt = (s.stamp_ns - last.stamp_ns) / NS
+            if dt <= 0.0:
+                return "stamp_order", (
+                    f"stamped {-dt * 1000:.3f} ms before the previous sample (stamps must grow)"
+                )
+            noise = 2.0 * lim.position_noise / dt
+            implied = (s.position - last.position) / dt
+            if abs(implied) > lim.max_velocity + noise:
+                return "implausible", (
+                    f"moved {s.position - last.position:+.4f} rad in {dt * 1000:.1f} ms "
+                    f"({implied:.1f} rad/s; the wrist's limit is {lim.max_velocity:g} rad/s)"
+                )
+            mean_v = 0.5 * (s.velocity + last.velocity)
+            tol = lim.velocity_tolerance + 0.5 * lim.max_acceleration * dt + noise
+            if abs(implied - mean_v) > tol:
+                return "implausible", (
+                    f"reports {s.velocity:.3f} rad/s but moved at {implied:.3f} rad/s over "
+                    f"{dt * 1000:.1f} ms (tolerance {tol:.3f} rad/s)"
+                )
+            accel = (s.velocity - last.velocity) / dt
+            if abs(accel) > lim.max_acceleration + 2.0 * lim.velocity_tolerance / dt:
+                return "implausible", (
+                    f"velocity changed by {s.velocity - last.velocity:+.3f} rad/s in "
+                    f"{dt * 1000:.1f} ms ({accel:.0f} rad/s^2; limit {lim.max_acceleration:g})"
+                )
+        self.last = s
+        return None
+
+
+class StreamCheck:
+    """Scans (any stamped stream): stamps strictly increasing."""
+
+    def __init__(self):
+        self.last_ns: int | None = None
+
+    def check(self, stamp_ns: int) -> tuple[str, str] | None:
+        if self.last_ns is not None and stamp_ns <= self.last_ns:
+            return "stamp_order", (
+                f"stamped {(self.last_ns - stamp_ns) / 1e6:.3f} ms before the previous one"
+            )
+        self.last_ns = stamp_ns
+        return None
+
+
+class SequenceCheck:
+    """One topic's publication sequence numbers (rclpy's MessageInfo): they only grow for one
+    publisher. ``check(seq)`` is None, or the text of the conflict (kept: ``conflict``)."""
+
+    def __init__(self, topic: str):
+        self.topic = topic
+        self.last: int | None = None
+        self.conflict: str | None = None
+
+    def check(self, seq) -> str | None:
+        if seq is None:  # an rmw that does not give it: nothing to check
+            return None
+        seq = int(seq)
+        if self.last is not None and seq <= self.last and self.conflict is None:
+            self.conflict = (
+                f"/{self.topic}: publication sequence number {seq} after {self.last}: messages "
+                "from more than one publisher (a second source, or a publisher that restarted)"
+            )
+        self.last = seq if self.last is None else max(seq, self.last)
+        return self.conflict
 
 
 class DropCounter:

@@ -29,7 +29,7 @@ from hlrf_common.goals import GoalFailed
 from hlrf_common.lifecycle import HlrfNode
 from hlrf_common.lifecycle import main as run_node
 from hlrf_common.params import ConfigError, Param, ParamTable
-from hlrf_common.waits import Interrupted, PeerLost, WaitError, steady_timer
+from hlrf_common.waits import Interrupted, PeerLost, WaitError, WaitTimeout, steady_timer
 from hlrf_interfaces.action import DetectPlane, MoveWrist
 from hlrf_interfaces.msg import Plane
 
@@ -40,6 +40,7 @@ from .continuous import (
     joint_stream_of,
     passive_window,
     scans_in_window,
+    stream_gap,
 )
 from .conversions import (
     plane_marker,
@@ -55,7 +56,17 @@ from .conversions import (
 from .detect_request import DetectDefaults, GoalError, plan_detection
 from .estimators import METHODS, fit_plane
 from .geometry import GeometryError, Mounting
-from .inputs import DropCounter, StampWindow, check_joint, check_scan, check_stamp
+from .inputs import (
+    DropCounter,
+    JointLimits,
+    JointStreamCheck,
+    SequenceCheck,
+    StampWindow,
+    StreamCheck,
+    check_joint,
+    check_scan,
+    check_stamp,
+)
 from .soundness import SoundnessRules, check_plane
 from .sweep import SweepAssembler, SweepError
 
@@ -66,8 +77,15 @@ TWO_PI = 2.0 * math.pi
 INPUT_QOS = QoSProfile(
     depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT
 )
+# A MoveWrist goal whose goal response has not come within this (s) is sent once more.
+GOAL_RESEND_AFTER = 2.0
 # Feedback is repeated at least this often while a goal runs (s).
 HEARTBEAT_PERIOD = 0.5
+# The detector's own watch runs every 50 ms while a goal waits: a pause longer than this means
+# the detector itself did not run (a stopped process, a loaded host), not that a driver stopped.
+HELD_UP = 0.5
+# Joint samples one goal keeps (the oldest half goes beyond it): bounded memory for any goal.
+MAX_JOINT_SAMPLES = 50_000
 
 
 def _mounting_file_problem(path: str):
@@ -250,10 +268,50 @@ TABLE = ParamTable(
         ),
         Param(
             "stamp_max_future",
-            0.5,
-            "messages stamped more than this many s after now are dropped",
+            StampWindow.max_future,
+            "messages stamped more than this many s after now are dropped (the clock "
+            "tolerance between the drivers' hosts and this one)",
             lo=0.0,
             hi=3600.0,
+        ),
+        Param(
+            "joint_max_velocity",
+            JointLimits.max_velocity,
+            "a joint state reporting, or moving, faster than this (rad/s) is dropped as "
+            "implausible",
+            lo=0.0,
+            lo_open=True,
+            hi=1000.0,
+        ),
+        Param(
+            "joint_max_acceleration",
+            JointLimits.max_acceleration,
+            "a joint state whose velocity changed faster than this (rad/s^2) is dropped as "
+            "implausible",
+            lo=0.0,
+            lo_open=True,
+            hi=1e5,
+        ),
+        Param(
+            "joint_velocity_tolerance",
+            JointLimits.velocity_tolerance,
+            "how far a joint state's reported velocity may be from its position change (rad/s)",
+            lo=0.0,
+            hi=100.0,
+        ),
+        Param(
+            "joint_position_noise",
+            JointLimits.position_noise,
+            "a joint position reading's own noise (rad; an encoder tick)",
+            lo=0.0,
+            hi=1.0,
+        ),
+        Param(
+            "max_stops",
+            1000,
+            "most stops a stop_and_go goal may ask for (a smaller wrist_step is refused)",
+            lo=2,
+            hi=100000,
         ),
         Param("base_frame", "base_link", "frame of /wrist_pose and /plane_base", nonempty=True),
         Param(
@@ -351,6 +409,22 @@ TABLE = ParamTable(
             lo=0.0,
             hi=1.0,
         ),
+        Param(
+            "min_rms",
+            SoundnessRules.min_rms,
+            "smallest rms residual of a sound plane (m): the sensor's noise floor; real "
+            "ranges never fit this well",
+            lo=0.0,
+            hi=1.0,
+        ),
+        Param(
+            "max_dropped_fraction",
+            SoundnessRules.max_dropped_fraction,
+            "largest fraction of a goal's scans, or of its joint states, that may have been "
+            "dropped for the plane to be sound",
+            lo=0.0,
+            hi=1.0,
+        ),
     ],
     checks=[_limits_in_order],
 )
@@ -389,6 +463,23 @@ class _Session:
         self.on_scan = None  # called after each checked scan (continuous / passive feedback)
         self.poses: list = []  # (stamp_ns, 4x4 B_W T) from /wrist_pose, checked
         self.pose_drops = DropCounter()
+        p = node.p
+        self.joint_check = JointStreamCheck(
+            JointLimits(
+                p.joint_max_velocity,
+                p.joint_max_acceleration,
+                p.joint_velocity_tolerance,
+                p.joint_position_noise,
+            )
+        )
+        self.scan_order = StreamCheck()
+        self.sources = {t: SequenceCheck(t) for t in ("scan", "joint_states", "wrist_pose")}
+        self.joints_received = 0  # /joint_states naming our joint, checked or not
+        self.scans_received = 0
+        self.conflict: str | None = None  # two sources of one input: the goal cannot succeed
+        self._watched = None  # monotonic time watch_wrist last ran
+        self._resumed = None  # when it ran again after the detector was held up
+        self.held_up = 0.0  # the longest time this detector did not run during the goal
         self._goal_handle = None
         self._heartbeat = steady_timer(node, HEARTBEAT_PERIOD, self._beat)
 
@@ -405,11 +496,38 @@ class _Session:
         if self._goal_handle is not None and self.feedback is not None:
             self._goal_handle.publish_feedback(self.feedback)
 
+    def set_conflict(self, text: str) -> None:
+        if self.conflict is None:
+            self.conflict = text
+            self.node.get_logger().error(f"inputs disagree: {text}")
+            self.node.waits.notify()
+
+    def _source(self, topic: str, info) -> None:
+        """Two live writers on one input interleave their publication sequence numbers (one
+        writer's only grow). Message evidence, not the graph's publisher count: a driver that
+        was killed stays in the graph until its lease ends, and sends nothing."""
+        seq = info.get("publication_sequence_number") if isinstance(info, dict) else None
+        text = self.sources[topic].check(seq)
+        if text is not None and self.conflict is None:
+            self.set_conflict(f"{text}; publishers now: {self.node.publishers_of(topic)}")
+
+    def watch_conflict(self):
+        """The goal's end when two sources feed one input (GoalFailed, error "conflict")."""
+        if self.conflict is not None:
+            return GoalFailed(
+                f"conflicting inputs, no plane reported: {self.conflict}", error="conflict"
+            )
+        return None
+
+    def watch(self):
+        """watch_conflict, then watch_wrist: the watch of every wait of a goal that moves."""
+        return self.watch_conflict() or self.watch_wrist()
+
     def _window(self):
         p = self.node.p
         return StampWindow(p.stamp_max_age, p.stamp_max_future)
 
-    def _on_joint(self, msg):
+    def _on_joint(self, msg, info=None):
         self.last_joint_rx = time.monotonic()
         node = self.node
         sample, drop = check_joint(
@@ -421,18 +539,32 @@ class _Session:
             node.now_ns(),
             self._window(),
         )
+        if sample is None and drop is None:  # not our joint (other joints' publishers)
+            return
+        self.joints_received += 1
+        self._source("joint_states", info)  # only publishers of our joint count
+        if sample is not None:
+            drop = self.joint_check.check(sample)
+            if drop is not None:
+                sample = None
         if drop is not None:
             self.joint_drops.add(*drop)
             node.count_drop("joint_states", *drop)
         if sample is not None:
             self.joint = sample
             self.joints.append(sample)
+            if len(self.joints) > MAX_JOINT_SAMPLES:  # ~17 min at 50 Hz: drop the oldest half
+                del self.joints[: MAX_JOINT_SAMPLES // 2]
         node.waits.notify()
 
-    def _on_scan(self, msg):
+    def _on_scan(self, msg, info=None):
         node = self.node
+        self.scans_received += 1
+        self._source("scan", info)
         scan = scan_data(msg)
         drop = check_scan(scan, node.p.laser_frame, node.now_ns(), self._window())
+        if drop is None:
+            drop = self.scan_order.check(scan.stamp_ns)
         if drop is not None:
             self.scan_drops.add(*drop)
             node.count_drop("scan", *drop)
@@ -446,10 +578,20 @@ class _Session:
         node.waits.notify()
 
     def watch_wrist(self):
-        """PeerLost when the wrist's driver has gone silent or left the graph."""
+        """PeerLost when the wrist's driver has gone silent or left the graph. Silence counts
+        only while this detector itself runs: after it was held up (a stopped process, a
+        loaded host), the queued messages are taken first and the driver is not blamed for
+        the detector's own pause (its message says the detector was held up)."""
         p = self.node.p
         now = time.monotonic()
+        prev, self._watched = self._watched, now
+        if prev is not None and now - prev > HELD_UP:
+            self.held_up = max(self.held_up, now - prev)
+            self._resumed = now
+            return None
         last = self.last_joint_rx if self.last_joint_rx is not None else self.started
+        if self._resumed is not None:
+            last = max(last, self._resumed)  # a fresh joint_timeout from the resumption
         silent = now - last
         # Before the first message allow discovery time as well (a subscription made for this
         # goal must first be matched with the wrist driver's publisher).
@@ -467,10 +609,16 @@ class _Session:
             return PeerLost(
                 f"no /joint_states for {silent:.2f} s ({heard}): the wrist's driver "
                 "(sim_node or wrist_node, serving /move_wrist) is gone or stalled"
+                + (
+                    f" (this detector was itself held up for {self.held_up:.2f} s)"
+                    if self.held_up
+                    else ""
+                )
             )
         return None
 
-    def _on_pose(self, msg):
+    def _on_pose(self, msg, info=None):
+        self._source("wrist_pose", info)
         node = self.node
         p = node.p
         reason = None
@@ -575,17 +723,28 @@ class PlaneDetector(HlrfNode):
                 self.destroy_subscription(sub)
             self._inputs = []
 
-    def _on_joint(self, msg):
+    def _on_joint(self, msg, info):
         if self._session is not None:
-            self._session._on_joint(msg)
+            self._session._on_joint(msg, info)
 
-    def _on_scan(self, msg):
+    def _on_scan(self, msg, info):
         if self._session is not None:
-            self._session._on_scan(msg)
+            self._session._on_scan(msg, info)
 
-    def _on_pose(self, msg):
+    def _on_pose(self, msg, info):
         if self._session is not None:
-            self._session._on_pose(msg)
+            self._session._on_pose(msg, info)
+
+    def publishers_of(self, topic: str) -> str:
+        """The nodes publishing ``topic`` now, for a message ("/sim_node, /fake_scanner")."""
+        infos = self.get_publishers_info_by_topic(self.resolve_topic_name(topic))
+
+        def name(i):
+            if "_UNKNOWN_" in i.node_name:  # its node's name is not discovered yet
+                return f"a publisher with gid {bytes(i.endpoint_gid[:8]).hex()}"
+            return f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+
+        return ", ".join(sorted(name(i) for i in infos)) or "none"
 
     # -- helpers --------------------------------------------------------------------------
 
@@ -636,6 +795,8 @@ class PlaneDetector(HlrfNode):
             lower=p.wrist_lower_limit,
             upper=p.wrist_upper_limit,
             passive_timeout=p.passive_timeout,
+            min_step=TABLE["wrist_step"].lo,
+            max_stops=p.max_stops,
         )
 
     def _rules(self) -> SoundnessRules:
@@ -785,16 +946,24 @@ class PlaneDetector(HlrfNode):
         def watch():
             if not self._move.server_is_ready():
                 return PeerLost("the /move_wrist action server left the graph")
-            return session.watch_wrist()
+            return session.watch()
 
         goal = MoveWrist.Goal(position=target, max_velocity=float(velocity))
         send = self._move.send_goal_async(goal)
+        what = f"/move_wrist did not answer the goal {deg}"
+        first = min(GOAL_RESEND_AFTER, move_timeout)
         try:
-            handle = await self.waits.future(
-                send, move_timeout, f"/move_wrist did not answer the goal {deg}", scope, watch
+            handle = await self.waits.future(send, first, what, scope, watch)
+        except WaitTimeout:
+            # A goal sent to a server that has just gone (a restarted driver whose old
+            # participant is still in the graph) gets no answer: a MoveWrist goal is an
+            # absolute position, so sending it once more is safe (the newer one preempts).
+            self.get_logger().warning(
+                f"no goal response from /move_wrist within {first:g} s: sending the goal {deg} "
+                "once more"
             )
-        except (Interrupted, WaitError):
-            raise
+            send = self._move.send_goal_async(goal)
+            handle = await self.waits.future(send, move_timeout - first, what, scope, watch)
         if not handle.accepted:
             raise GoalFailed(
                 f"failed move: /move_wrist rejected the goal {deg}", error="move_failed"
@@ -833,7 +1002,7 @@ class PlaneDetector(HlrfNode):
 
         try:
             stamp, position = await self.waits.until(
-                settled, p.settle_timeout, "", scope, session.watch_wrist
+                settled, p.settle_timeout, "", scope, session.watch
             )
         except (Interrupted, PeerLost):
             raise
@@ -867,7 +1036,7 @@ class PlaneDetector(HlrfNode):
         # The first scan of a goal may also wait for its new subscription to be matched.
         timeout = p.scan_timeout if session.scans_seen else max(p.scan_timeout, p.server_wait)
         try:
-            return await self.waits.until(first_after, timeout, "", scope, session.watch_wrist)
+            return await self.waits.until(first_after, timeout, "", scope, session.watch)
         except (Interrupted, PeerLost):
             raise
         except WaitError:
@@ -916,7 +1085,7 @@ class PlaneDetector(HlrfNode):
             return True if joint_ok and scan_ok else None
 
         try:
-            await self.waits.until(arrived, p.joint_timeout, "", scope, session.watch_wrist)
+            await self.waits.until(arrived, p.joint_timeout, "", scope, session.watch)
         except (Interrupted, PeerLost):
             raise
         except WaitError:
@@ -977,6 +1146,19 @@ class PlaneDetector(HlrfNode):
                 error="peer_lost",
             )
 
+    def _check_stream(self, session, t_from_ns, t_to_ns, what) -> None:
+        """The joint stream itself may not stop for longer than max_joint_gap over the sweep,
+        whether or not a beam fell inside the gap (a held-up detector loses samples from its
+        queue: the gap shows in the stamps)."""
+        gap, at = stream_gap([j.stamp_ns for j in session.joints], t_from_ns, t_to_ns)
+        if gap > self.p.max_joint_gap:
+            raise GoalFailed(
+                f"the /joint_states stream stopped mid-sweep ({what}): no joint state for "
+                f"{gap:.3f} s from {(at - t_from_ns) / 1e9:.3f} s into the sweep (max_joint_gap "
+                f"{self.p.max_joint_gap:g} s)",
+                error="peer_lost",
+            )
+
     def _scans_between(self, session, t_from_ns, t_to_ns):
         """Checked scans whose first beam is at or after t_from and whose last beam is at or
         before t_to (ns)."""
@@ -1012,6 +1194,7 @@ class PlaneDetector(HlrfNode):
         finally:
             session.on_scan = None
         await self._inputs_after(windows[-1][1], scope, session)
+        self._check_stream(session, windows[0][0], windows[-1][1], "continuous sweep")
         joints, rel = self._joint_stream(session)
         pass_scans = [self._scans_between(session, a, b) for a, b in windows]
         latency, estimated, latency_sd, note = p.latency, math.nan, math.nan, ""
@@ -1074,12 +1257,22 @@ class PlaneDetector(HlrfNode):
         lo, hi = plan.start, plan.end
         tol = p.settle_tolerance
 
+        seen = {"n": -1, "t": 0.0}
+
         def covered():
+            # passive_window looks at every sample so far: evaluated when new samples came,
+            # at most every 50 ms (a flood of joint states must not cost O(n^2))
+            n, now = len(session.joints), time.monotonic()
+            if n == seen["n"] or now - seen["t"] < 0.05:
+                return None
+            seen["n"], seen["t"] = n, now
             return passive_window(session.joints, lo, hi, tol)
 
         session.on_scan = lambda: self._continuous_feedback(goal_handle, session, fb, 0)
         try:
-            t_from, t_to = await self.waits.until(covered, plan.timeout, "", scope)
+            t_from, t_to = await self.waits.until(
+                covered, plan.timeout, "", scope, session.watch_conflict
+            )
         except (Interrupted, PeerLost):
             raise
         except WaitError:
@@ -1106,6 +1299,7 @@ class PlaneDetector(HlrfNode):
         finally:
             session.on_scan = None
         await self._inputs_after(t_to, scope, session)
+        self._check_stream(session, t_from, t_to, "passive sweep")
         joints, rel = self._joint_stream(session)
         scans = self._scans_between(session, t_from, t_to)
         sweep, report, asm = self._assemble(scans, joints, rel, plan, p.latency)
@@ -1124,6 +1318,9 @@ class PlaneDetector(HlrfNode):
 
     def _finish(self, plan, swept, session, t0):
         p = self.p
+        conflict = session.watch_conflict()
+        if conflict is not None:
+            raise conflict
         sweep, num_scans, beams_aimed = swept.sweep, swept.scans, swept.beams_aimed
         angles, stamp = swept.wrist_angles, swept.stamp_ns
         if len(sweep) < p.min_points:
@@ -1138,7 +1335,13 @@ class PlaneDetector(HlrfNode):
             raise GoalFailed(
                 f"degenerate sweep ({type(e).__name__}): {e}", error="degenerate"
             ) from None
-        report = check_plane(est, sweep.scan_index, num_scans, beams_aimed, self._rules())
+        dropped = {
+            "scans": (session.scan_drops.total, session.scans_received),
+            "joint states": (session.joint_drops.total, session.joints_received),
+        }
+        report = check_plane(
+            est, sweep.scan_index, num_scans, beams_aimed, self._rules(), dropped=dropped
+        )
         header = Header(frame_id=p.wrist_frame)
         header.stamp.sec, header.stamp.nanosec = divmod(int(stamp), 1_000_000_000)
         msg = plane_msg(est, header, report.scans_contributing)

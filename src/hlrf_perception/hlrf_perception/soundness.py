@@ -18,6 +18,11 @@ The default bounds come from the sensor model of the paper (UBG-04LX-F01, range 
   range in the fit (the plate fills the fan; fewer means it was missed, occluded or the scans were
   damaged).
 * ``min_inlier_fraction`` 0.5: a robust method kept at least half of the points.
+* ``min_rms`` 0.5 mm: the rms residual is not below the sensor's noise floor (a tenth of
+  sigma_r). Real ranges are noisy: a sweep that fits to 0.0 mm is not from the sensor (a second
+  publisher sending synthetic scans gave exactly that).
+* ``max_dropped_fraction`` 0.2: at most a fifth of the goal's scans and of its joint states were
+  dropped as implausible or malformed; a sweep built on more is not vouched for.
 """
 
 from __future__ import annotations
@@ -37,6 +42,8 @@ class SoundnessRules:
     min_valid_fraction: float = 0.5
     min_eigen_ratio: float = 25.0
     min_inlier_fraction: float = 0.5
+    min_rms: float = 0.0005
+    max_dropped_fraction: float = 0.2
 
     @classmethod
     def of(cls, values) -> "SoundnessRules":
@@ -66,11 +73,17 @@ def points_per_scan(scan_index, num_scans: int) -> np.ndarray:
 
 
 def check_plane(
-    est, scan_index, num_scans: int, beams_aimed: int, rules: SoundnessRules = SoundnessRules()
+    est,
+    scan_index,
+    num_scans: int,
+    beams_aimed: int,
+    rules: SoundnessRules = SoundnessRules(),
+    dropped: dict | None = None,
 ) -> SoundnessReport:
     """Checks a PlaneEstimate against the rules. ``scan_index``: the scan of each point given to
     the fit; ``num_scans``: scans in the sweep; ``beams_aimed``: beams the sweep aimed into the
-    fan (scans x beams per fan)."""
+    fan (scans x beams per fan); ``dropped``: ``{"scans": (dropped, received), ...}`` of the
+    goal's input streams."""
     problems = []
     n = int(est.num_points)
     per_scan = points_per_scan(scan_index, num_scans)
@@ -98,6 +111,18 @@ def check_plane(
             f"rms residual {est.rms_residual * 1000:.1f} mm above max_rms "
             f"{rules.max_rms * 1000:.1f} mm (the points are not one plane)"
         )
+    if math.isfinite(est.rms_residual) and est.rms_residual < rules.min_rms:
+        problems.append(
+            f"rms residual {est.rms_residual * 1000:.3f} mm below min_rms "
+            f"{rules.min_rms * 1000:.2f} mm, the sensor's noise floor (ranges this exact are "
+            "not from the sensor)"
+        )
+    for what, (n_drop, n_all) in (dropped or {}).items():
+        if n_all > 0 and n_drop / n_all > rules.max_dropped_fraction:
+            problems.append(
+                f"{n_drop} of {n_all} {what} dropped ({n_drop / n_all:.0%}; "
+                f"max_dropped_fraction {rules.max_dropped_fraction:.0%})"
+            )
     if not (ratio >= rules.min_eigen_ratio):
         problems.append(
             f"eigenvalue ratio lambda2/lambda1 {ratio:.3g} below min_eigen_ratio "
