@@ -211,7 +211,7 @@ def test_serial_sim_round_trip_measures_the_latency_the_emulator_is_given(
     it. The accuracy target (within 1 ms) is a measured property, printed over repeated runs
     by bench/bench_continuous.py; this test checks the estimate works through the real drivers
     (sign, scale, the drivers' stamp models) within 3 ms: most runs are within 0.5 ms, one in
-    about fifteen was 2.7 ms off (README, "Timing you can trust")."""
+    about fifteen was 2.7 ms off (docs/timing.md)."""
     from action_msgs.msg import GoalStatus
 
     _serial_graph(procs, ros, tmp_path, 30.0, 13, latency_ms / 1000.0)

@@ -129,7 +129,8 @@ def test_each_stop_uses_a_scan_stamped_after_the_wrist_settled_there(procs, ros)
     from action_msgs.msg import GoalStatus
 
     wrist = FakeWrist(ros)
-    procs.node("hlrf_perception", "plane_detector")
+    # The fake sensor is noise-free (the plane must come out exact): no noise floor here.
+    procs.node("hlrf_perception", "plane_detector", params={"min_rms": 0.0})
     ros.wait_for_nodes({"plane_detector"}, procs=procs)
     det = Detect(ros)
     res = det.run(det.goal(step_deg=30.0, return_scans=True))

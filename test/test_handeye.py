@@ -305,7 +305,7 @@ def test_mounting_file_round_trips_every_field_exactly(tmp_path, calibration):
     [
         (lambda d: d.pop("translation"), "translation"),
         (lambda d: d.__setitem__("rpy", [0.0, 1.0]), "rpy"),
-        (lambda d: d.__setitem__("covariance", [[0.0] * 6] * 5), "covariance"),
+        (lambda d: d.__setitem__("covariance", [[0.0] * 6 for _ in range(5)]), "covariance"),
         (lambda d: d.__setitem__("format", "other/2"), "format"),
         (lambda d: d.__setitem__("translation", [0.0, float("nan"), 0.0]), "translation"),
         (lambda d: d.__setitem__("poses", "many"), "bad number"),

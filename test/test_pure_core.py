@@ -9,7 +9,10 @@ import pytest
 SRC = Path(__file__).resolve().parents[1] / "src"
 # The thin ROS layers: nodes, the launcher and the demo that talks to the graph, and the node
 # plumbing of hlrf_common (its parameter tables, hlrf_common.params, are pure and checked here).
-COMMON_ROS = {f"hlrf_common.{m}" for m in ("lifecycle", "ros_params", "waits", "goals", "client")}
+COMMON_ROS = {
+    f"hlrf_common.{m}"
+    for m in ("lifecycle", "ros_params", "waits", "goals", "client", "node_device")
+}
 ROS_LAYER = {
     "urg_node",
     "wrist_node",

@@ -1,5 +1,5 @@
-"""The graph split over two hosts, as a cell runs it (README, "Across machines"): sim_node (the
-cell's computer, where the devices are) in one network namespace, plane_detector and
+"""The graph split over two hosts, as a cell runs it (docs/graph.md, "Across machines"):
+sim_node (the cell's computer, where the devices are) in one network namespace, plane_detector and
 alignment_server (the processing computer) in another, joined by a veth pair as by a cell
 network: DDS discovery over the subnet, data over UDPv4 only (hlrf's subnet profile,
 hlrf_common.dds: shared memory would bypass the network on one host).
