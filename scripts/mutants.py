@@ -59,9 +59,9 @@ T_ALN = "test/test_alignment.py::"
 MUTATIONS = (
     Mutation(
         "detector-ignores-mounting",
-        PD + "plane_detector_node.py",
-        "        return Mounting(tuple(self.p.mounting_translation), r, p, y)\n",
-        "        return Mounting()\n",
+        PD + "detector_config.py",
+        '    return Mounting(tuple(values["mounting_translation"]), r, p, y), "parameters"\n',
+        '    return Mounting(), "parameters"\n',
         (T_DET + "test_a_skewed_mounting_is_used_as_given",),
         "plane_detector assembles with the default Mounting(), not its mounting_* parameters",
     ),
@@ -243,7 +243,7 @@ MUTATIONS = (
     ),
     Mutation(
         "handeye-jacobian-drops-pose-rotation",
-        PD + "handeye.py",
+        PD + "handeye/model.py",
         "    n_s = (n @ beams.q_scan)[beams.scan]  # (N, 3): row s of n @ Q_s is Q_s^T n\n",
         "    n_s = np.broadcast_to(n, (beams.size, 3))\n",
         (

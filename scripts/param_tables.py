@@ -7,7 +7,7 @@ the tables in README.md and docs/ come from here, so they cannot drift from the 
 import sys
 
 NODES = {
-    "plane_detector": "hlrf_perception.plane_detector_node",
+    "plane_detector": "hlrf_perception.detector_config",
     "alignment_server": "hlrf_alignment.alignment_server",
     "sim_node": "hlrf_sim.sim_node",
     "urg_node": "hlrf_driver.urg_node",

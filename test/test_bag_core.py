@@ -267,20 +267,17 @@ def test_detect_without_velocities_finds_the_rests_from_positions(tmp_path):
     assert [r.kind for r in rows] == ["stop_and_go"] and rows[0].scans == 11
 
 
-def test_detect_defaults_are_plane_detectors():
-    """detect must assemble with the detector's parameters: its defaults equal the node's."""
-    from hlrf_bag.detect import DetectConfig
-    from hlrf_perception.plane_detector_node import TABLE
+def test_detect_is_configured_by_the_detectors_own_table():
+    """One owner: detect's configuration is plane_detector's (the same table and resolution),
+    not a copy of it."""
+    from hlrf_bag.detect import detector_config
+    from hlrf_perception.detector_config import TABLE
 
-    d = TABLE.defaults()
-    cfg = DetectConfig()
-    for name in DetectConfig.DETECTOR_PARAMS:
-        v = getattr(cfg, name)
-        assert (list(v) if isinstance(v, tuple) else v) == d[name], name
+    assert detector_config().values == TABLE.defaults()
 
 
 def test_params_file_overrides_the_detector_parameters(tmp_path):
-    from hlrf_bag.detect import DetectConfig
+    from hlrf_bag.detect import detector_config
     from hlrf_bag.errors import BagError
 
     f = tmp_path / "p.yaml"
@@ -288,11 +285,46 @@ def test_params_file_overrides_the_detector_parameters(tmp_path):
         "plane_detector:\n  ros__parameters:\n    scan_angle: 0.5\n"
         "    mounting_translation: [0.0, 0.0687, 0.0]\n    method: msac\n"
     )
-    cfg = DetectConfig().with_params_file(f)
-    assert cfg.scan_angle == 0.5 and cfg.mounting_translation == (0.0, 0.0687, 0.0)
+    cfg = detector_config(f)
+    assert cfg.scan_angle == 0.5 and cfg.mounting.translation == (0.0, 0.0687, 0.0)
     f.write_text("sim_node:\n  ros__parameters: {seed: 1}\n")
     with pytest.raises(BagError, match="plane_detector"):
-        DetectConfig().with_params_file(f)
+        detector_config(f)
+
+
+def test_detect_params_honour_a_mounting_file_and_refuse_unknown_keys(tmp_path):
+    """A cell that calibrated its mounting gets offline planes with that mounting (detect used
+    to ignore mounting_file, and every key it did not know, silently)."""
+    from test_bag_support import sim
+
+    from hlrf_perception import handeye as he
+    from hlrf_sim.recording import record_stops
+
+    s = sim(20.0, 3, mounting_error_rpy=(0.0, math.radians(1.0), 0.0))
+    rec = record_stops(s, np.radians(np.arange(0.0, 301.0, 30.0)), 10.0)
+    write_bag(tmp_path / "b", recording_messages(rec, s, 0.0))
+    cal = he.MountingCalibration(
+        mounting=s.config.true_mounting(),
+        covariance=np.eye(6) * 1e-10,
+        date="2026-12-21",
+        source="test",
+        num_poses=5,
+        rms_residual=0.001,
+    )
+    he.write_mounting_file(tmp_path / "m.yaml", cal)
+    p = tmp_path / "p.yaml"
+    m = tmp_path / "m.yaml"
+    p.write_text(f"plane_detector:\n  ros__parameters:\n    mounting_file: {m}\n")
+    code, nominal, err = run_cli("detect", tmp_path / "b", "--json")
+    assert code == 0, err
+    code, calibrated, err = run_cli("detect", tmp_path / "b", "--json", "--params", p)
+    assert code == 0, err
+    e_nom = json.loads(nominal.splitlines()[0])["error_deg"]
+    e_cal = json.loads(calibrated.splitlines()[0])["error_deg"]
+    assert e_cal < bound(MEAN_ERR_30DEG_300) < e_nom, (e_cal, e_nom)
+    p.write_text("plane_detector:\n  ros__parameters:\n    scan_angel: 0.5\n")
+    code, out, err = run_cli("detect", tmp_path / "b", "--params", p)
+    assert code == 2 and "scan_angel" in err and not out, (code, out, err)
 
 
 # -- replay -------------------------------------------------------------------------------

@@ -44,13 +44,15 @@ PLATE = PlaneModel.paper(math.radians(20.0), 0.8)
 class FakeWrist:
     """/move_wrist, /joint_states and /scan from the test's node (see the module doc)."""
 
-    def __init__(self, ros):
+    def __init__(self, ros, rest_offset: float = 0.0):
+        """``rest_offset`` (rad): where the wrist comes to rest, from the goal (a servo that
+        settles inside its tolerance but off the target)."""
         from rclpy.action import ActionServer
         from sensor_msgs.msg import JointState, LaserScan
 
         from hlrf_interfaces.action import MoveWrist
 
-        self.ros, self.MoveWrist = ros, MoveWrist
+        self.ros, self.MoveWrist, self.rest_offset = ros, MoveWrist, rest_offset
         self.lock = threading.Lock()
         self.target, self.moving_until, self.quiet_until = 0.0, 0, 0
         self.goals = []  # targets, in order
@@ -89,7 +91,7 @@ class FakeWrist:
                 return self.target - OFF, 0.5
             if self.settle_ns and self.settle_ns[-1] is None:
                 self.settle_ns[-1] = now_ns
-            return self.target, 0.0
+            return self.target + self.rest_offset, 0.0
 
     def _joint_tick(self):
         from sensor_msgs.msg import JointState
@@ -110,7 +112,7 @@ class FakeWrist:
 
         now = self._now_ns()
         with self.lock:
-            psi = self.target - OFF if now < self.moving_until else self.target
+            psi = self.target - OFF if now < self.moving_until else self.target + self.rest_offset
         o, u = beam_rays(self._beams, [psi], Mounting())
         r = ray_plane_ranges(o, u, PLATE)[0]
         m = LaserScan()
@@ -151,3 +153,23 @@ def test_each_stop_uses_a_scan_stamped_after_the_wrist_settled_there(procs, ros)
     # scan taken OFF away and placed at the target would tilt it by >= 1e-3 rad.
     assert angle_between_normals(normal_of(r.plane), PLATE.normal) < 1e-5
     assert r.plane.plane_angle == pytest.approx(R(20.0), abs=1e-5)
+
+
+def test_a_stop_places_its_scan_at_the_measured_angle_not_the_commanded_one(procs, ros):
+    """A wrist that settles 0.15° off each target (inside settle_tolerance, 0.2°): every scan
+    must be placed at the angle the joint states measured at that stop, not at the goal's.
+    The result's wrist angles are the measured ones and the noise-free plate comes out exact;
+    placed at the commanded angles the plane tilts by ~0.15° (no test reached this before:
+    every test wrist stopped exactly on its target)."""
+    from action_msgs.msg import GoalStatus
+
+    off = math.radians(0.15)
+    wrist = FakeWrist(ros, rest_offset=off)
+    procs.node("hlrf_perception", "plane_detector", params={"min_rms": 0.0})
+    ros.wait_for_nodes({"plane_detector"}, procs=procs)
+    res = Detect(ros).run(step_deg=30.0, timeout=120.0)
+    r = res.result
+    assert res.status == GoalStatus.STATUS_SUCCEEDED, r.message
+    np.testing.assert_allclose(r.wrist_angles, np.array(wrist.goals) + off, atol=1e-12)
+    err = angle_between_normals(normal_of(r.plane), PLATE.normal)
+    assert err < 1e-5, f"{math.degrees(err):.2e} deg off the plate"

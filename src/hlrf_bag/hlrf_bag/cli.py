@@ -221,20 +221,31 @@ def cmd_play(args, ros_args) -> int:
 
 def cmd_detect(args) -> int:
     from .bag import Bag
-    from .detect import DetectConfig, NoJointStates, detect, format_table, json_lines
+    from .detect import (
+        DetectOptions,
+        NoJointStates,
+        check_topics,
+        detect,
+        detector_config,
+        format_table,
+        json_lines,
+    )
 
-    cfg = DetectConfig(
+    opts = DetectOptions(
         scan_topic=_topic(args.scan_topic),
         joint_topic=_topic(args.joint_topic),
         truth_topic=_topic(args.truth_topic),
     )
-    if args.params:
-        cfg = cfg.with_params_file(args.params)
+    cfg = detector_config(args.params)
     bag = Bag(args.bag)
     for line in bag.damage_summary():
         _err(f"warning: {line}")
+    problem = check_topics(bag, opts)
+    if problem:
+        _err(problem[1])
+        return problem[0]
     try:
-        rows, inputs = detect(bag, args.method, cfg, args.mode)
+        rows, inputs = detect(bag, args.method, cfg, args.mode, opts)
     except NoJointStates as e:
         _err(str(e))
         return 1

@@ -1,39 +1,27 @@
-"""``hlrf_bag detect``: the sweeps of a bag, rebuilt offline with plane_detector's core and fitted
-with each method asked for. Pure Python + numpy, no rclpy.
+"""``hlrf_bag detect``: the sweeps of a bag, rebuilt offline by plane_detector's own pipeline and
+fitted with each method asked for. Pure Python + numpy, no rclpy.
 
-The messages pass the detector's own checks (hlrf_perception.inputs: check_scan, check_joint;
-"now" is each message's receive time), the sweeps are found as sweeps.py describes, and each is
-assembled with the detector's assemblers (hlrf_perception.sweep.SweepAssembler for stop-and-go,
-hlrf_perception.continuous.ContinuousSweepAssembler and JointStream for continuous and passive
-sweeps), fitted with hlrf_perception.estimators.fit_plane and judged with
-hlrf_perception.soundness.check_plane, with the detector's parameters (:class:`DetectConfig`;
-its defaults are plane_detector's, ``--params FILE`` reads a ROS parameter file's
-``plane_detector`` section). The truth is the last /sim/plane received before the sweep began.
+The messages pass the detector's own checks (``hlrf_perception.inputs.InputGate``; "now" is each
+message's receive time), the sweeps are found as sweeps.py describes, and each is assembled,
+fitted and judged by ``hlrf_perception.pipeline`` with the detector's configuration
+(``hlrf_perception.detector_config.DetectorConfig``: plane_detector's defaults, or ``--params
+FILE``'s ``plane_detector`` section, unknown keys refused, a ``mounting_file`` honoured). The
+truth is the last /sim/plane received before the sweep began.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field, fields, replace
-from pathlib import Path
+from dataclasses import dataclass, field
 
-from hlrf_perception.continuous import ContinuousSweepAssembler, joint_stream_of
-from hlrf_perception.estimators import METHODS, fit_plane
-from hlrf_perception.geometry import GeometryError, Mounting, angle_between_normals
-from hlrf_perception.inputs import (
-    NS,
-    JointLimits,
-    JointStreamCheck,
-    StampWindow,
-    StreamCheck,
-    check_joint,
-    check_scan,
-    scan_data,
-    stamp_ns,
-)
-from hlrf_perception.soundness import SoundnessRules, check_plane
-from hlrf_perception.sweep import SweepAssembler, SweepError
+from hlrf_common.params import ConfigError
+from hlrf_perception import pipeline
+from hlrf_perception.detector_config import DetectorConfig
+from hlrf_perception.estimators import METHODS
+from hlrf_perception.geometry import GeometryError, angle_between_normals
+from hlrf_perception.inputs import NS, InputGate, scan_data, stamp_ns
+from hlrf_perception.sweep import SweepError
 
 from .bag import Bag
 from .errors import BagError
@@ -49,36 +37,9 @@ class NoJointStates(BagError):
 
 
 @dataclass(frozen=True)
-class DetectConfig:
-    """plane_detector's parameters that shape a sweep (same names and defaults; a test checks
-    them against the node's table) and detect's own options."""
+class DetectOptions:
+    """detect's own options (the detector's are a DetectorConfig)."""
 
-    scan_angle: float = math.radians(40.0)
-    mounting_translation: tuple = (0.0, 0.115, 0.0)
-    mounting_rpy: tuple = (-math.pi / 2, -math.pi / 2, 0.0)
-    joint_name: str = "wrist_joint"
-    laser_frame: str = "laser"
-    settle_tolerance: float = math.radians(0.2)
-    settle_velocity: float = 0.01
-    settle_time: float = 0.0
-    stamp_max_age: float = 2.0
-    stamp_max_future: float = StampWindow.max_future
-    joint_max_velocity: float = JointLimits.max_velocity
-    joint_max_acceleration: float = JointLimits.max_acceleration
-    joint_velocity_tolerance: float = JointLimits.velocity_tolerance
-    joint_position_noise: float = JointLimits.position_noise
-    latency: float = 0.0
-    max_joint_gap: float = 0.25
-    min_points: int = 30
-    max_rms: float = SoundnessRules.max_rms
-    min_scans: int = SoundnessRules.min_scans
-    min_scan_points: int = SoundnessRules.min_scan_points
-    min_valid_fraction: float = SoundnessRules.min_valid_fraction
-    min_eigen_ratio: float = SoundnessRules.min_eigen_ratio
-    min_inlier_fraction: float = SoundnessRules.min_inlier_fraction
-    min_rms: float = SoundnessRules.min_rms
-    max_dropped_fraction: float = SoundnessRules.max_dropped_fraction
-    # detect's own
     scan_topic: str = "/scan"
     joint_topic: str = "/joint_states"
     truth_topic: str = "/sim/plane"
@@ -86,86 +47,38 @@ class DetectConfig:
     max_stop: float = 5.0  # s: a rest longer than this ends a chain
     min_span: float = math.radians(5.0)  # rad: shorter chains are not sweeps
 
-    DETECTOR_PARAMS = (
-        "scan_angle",
-        "mounting_translation",
-        "mounting_rpy",
-        "joint_name",
-        "laser_frame",
-        "settle_tolerance",
-        "settle_velocity",
-        "settle_time",
-        "stamp_max_age",
-        "stamp_max_future",
-        "joint_max_velocity",
-        "joint_max_acceleration",
-        "joint_velocity_tolerance",
-        "joint_position_noise",
-        "latency",
-        "max_joint_gap",
-        "min_points",
-        "max_rms",
-        "min_scans",
-        "min_scan_points",
-        "min_valid_fraction",
-        "min_eigen_ratio",
-        "min_inlier_fraction",
-        "min_rms",
-        "max_dropped_fraction",
-    )
 
-    def mounting(self) -> Mounting:
-        r, p, y = (float(v) for v in self.mounting_rpy)
-        return Mounting(tuple(float(v) for v in self.mounting_translation), r, p, y)
+TOPIC_TYPES = {
+    "scan_topic": "sensor_msgs/msg/LaserScan",
+    "joint_topic": "sensor_msgs/msg/JointState",
+}
 
-    def rules(self) -> SoundnessRules:
-        return SoundnessRules.of(self)
 
-    def window(self) -> StampWindow:
-        return StampWindow(self.stamp_max_age, self.stamp_max_future)
+def check_topics(bag: Bag, opts: DetectOptions) -> tuple[int, str] | None:
+    """``(exit code, one line)`` when the topics asked for cannot be used: a topic of another
+    type (2: a wrong argument) or no scan topic in the bag (1: nothing to detect; a missing
+    joint topic is NoJointStates'), or None."""
+    for option, want in TOPIC_TYPES.items():
+        topic = getattr(opts, option)
+        t = bag.topics.get(topic)
+        flag = "--" + option.replace("_", "-")
+        if t is not None and t.type and t.type != want:
+            return 2, f"{bag.path}: {topic} is a {t.type} topic, not {want} ({flag})"
+        if t is None and option == "scan_topic":
+            have = ", ".join(sorted(bag.topics)) or "none"
+            return 1, f"{bag.path}: no topic {topic} in the bag ({flag}; topics: {have})"
+    return None
 
-    def joint_limits(self) -> JointLimits:
-        return JointLimits(
-            self.joint_max_velocity,
-            self.joint_max_acceleration,
-            self.joint_velocity_tolerance,
-            self.joint_position_noise,
-        )
 
-    def with_params_file(self, path) -> "DetectConfig":
-        """The ``plane_detector: ros__parameters:`` values of a ROS 2 parameter file."""
-        import yaml
-
-        p = Path(path)
-        try:
-            doc = yaml.safe_load(p.read_text())
-        except OSError as e:
-            raise BagError(f"--params {p}: cannot read: {e.strerror or e}") from None
-        except yaml.YAMLError as e:
-            raise BagError(f"--params {p}: not YAML: {e}") from None
-        params = {}
-        if isinstance(doc, dict):
-            for key, section in doc.items():
-                if str(key).strip("/").split("/")[-1] == "plane_detector" and isinstance(
-                    section, dict
-                ):
-                    params = section.get("ros__parameters") or {}
-        if not params:
-            raise BagError(f"--params {p}: no plane_detector: ros__parameters: section")
-        changes = {}
-        kinds = {f.name: type(getattr(self, f.name)) for f in fields(self)}
-        for k, v in params.items():
-            if k in self.DETECTOR_PARAMS:
-                if kinds[k] is tuple:
-                    if not (isinstance(v, list) and len(v) == 3):
-                        raise BagError(f"--params {p}: {k} must be a list of 3 numbers")
-                    v = tuple(float(x) for x in v)
-                elif kinds[k] is float:
-                    v = float(v)
-                elif kinds[k] is int:
-                    v = int(v)
-                changes[k] = v
-        return replace(self, **changes)
+def detector_config(params_file=None) -> DetectorConfig:
+    """plane_detector's configuration: its defaults, or a parameter file's ``plane_detector``
+    section (BagError naming the file and the bad or unknown key)."""
+    try:
+        if params_file is None:
+            return DetectorConfig.from_values({})
+        return DetectorConfig.from_params_file(params_file)
+    except ConfigError as e:
+        raise BagError(f"--params {e}") from None
 
 
 @dataclass
@@ -227,60 +140,46 @@ class Inputs:
     move_done: list = field(default_factory=list)  # ns: receive times of MoveWrist successes
 
 
-def load_inputs(bag: Bag, cfg: DetectConfig) -> Inputs:
-    """The checked scans and joint samples and the truth, in the bag's message order."""
+def load_inputs(bag: Bag, cfg: DetectorConfig, opts: DetectOptions = DetectOptions()) -> Inputs:
+    """The checked scans and joint samples and the truth, in the bag's message order (every
+    message through the detector's InputGate, "now" its receive time)."""
     joints, scans, truth, dropped, done = [], [], [], {}, []
     succeeded = set()
-    window = cfg.window()
-    # the detector's stream checks too (stamps in order, a motion the wrist can make)
-    joint_check, scan_order = JointStreamCheck(cfg.joint_limits()), StreamCheck()
-    topics = {cfg.scan_topic, cfg.joint_topic, cfg.truth_topic, cfg.move_status_topic}
+    gate = InputGate(cfg.laser_frame, cfg.joint_name, cfg.window, cfg.joint_limits)
+    topics = {opts.scan_topic, opts.joint_topic, opts.truth_topic, opts.move_status_topic}
+
+    def count(key):
+        dropped[key] = dropped.get(key, 0) + 1
+
     for order, m in enumerate(bag.messages):
         if m.topic not in topics or m.topic not in bag.topics:
             continue
         try:
             msg = bag.decode(m)
         except BagError as e:
-            key = f"{m.topic}: undecodable"
-            dropped[key] = dropped.get(key, 0) + 1
-            if dropped[key] == 1:
+            count(f"{m.topic}: undecodable")
+            if dropped[f"{m.topic}: undecodable"] == 1:
                 bag.notes.append(f"{m.topic}: {e}")
             continue
-        if m.topic == cfg.joint_topic and hasattr(msg, "position"):
-            stamp = stamp_ns(msg.header.stamp)
+        if m.topic == opts.joint_topic and hasattr(msg, "position"):
             names = list(msg.name)
-            sample, drop = check_joint(
-                names,
-                msg.position,
-                msg.velocity,
-                stamp,
-                cfg.joint_name,
-                m.log_time,
-                window,
+            sample, drop, _ = gate.joint(
+                names, msg.position, msg.velocity, stamp_ns(msg.header.stamp), m.log_time
             )
-            if sample is not None:
-                drop = joint_check.check(sample)
-                if drop is not None:
-                    sample = None
             if drop is not None:
-                key = f"joint_states: {drop[0]}"
-                dropped[key] = dropped.get(key, 0) + 1
+                count(f"joint_states: {drop[0]}")
             if sample is not None:
                 i = names.index(cfg.joint_name)
                 joints.append(JointRec(sample, m.log_time, order, i < len(msg.velocity)))
-        elif m.topic == cfg.scan_topic and hasattr(msg, "ranges"):
-            scan = scan_data(msg)
-            drop = check_scan(scan, cfg.laser_frame, m.log_time, window)
-            if drop is None:
-                drop = scan_order.check(scan.stamp_ns)
+        elif m.topic == opts.scan_topic and hasattr(msg, "ranges"):
+            scan, drop, _ = gate.scan(scan_data(msg), m.log_time)
             if drop is not None:
-                key = f"scan: {drop[0]}"
-                dropped[key] = dropped.get(key, 0) + 1
+                count(f"scan: {drop[0]}")
             else:
                 scans.append(ScanRec(scan, m.log_time, order))
-        elif m.topic == cfg.truth_topic and hasattr(msg, "normal"):
+        elif m.topic == opts.truth_topic and hasattr(msg, "normal"):
             truth.append((m.log_time, msg))
-        elif m.topic == cfg.move_status_topic and hasattr(msg, "status_list"):
+        elif m.topic == opts.move_status_topic and hasattr(msg, "status_list"):
             for st in msg.status_list:
                 uid = bytes(st.goal_info.goal_id.uuid)
                 if int(st.status) == GOAL_SUCCEEDED and uid not in succeeded:
@@ -313,106 +212,73 @@ def _truth_dict(msg) -> dict:
 
 @dataclass
 class Rebuilt:
-    """One rebuilt sweep, ready to fit."""
+    """One rebuilt sweep (the pipeline's Swept) and the wrist range of its motion."""
 
-    kind: str
-    sweep: object  # geometry.Sweep
-    scans: int
-    beams_aimed: int
-    start_ns: int
-    end_ns: int
+    swept: pipeline.Swept
     wrist_start: float
     wrist_end: float
-    notes: list
+
+    @property
+    def kind(self) -> str:
+        return self.swept.kind
 
 
-def rebuild_stop_and_go(chain, inputs: Inputs, cfg: DetectConfig) -> Rebuilt | None:
-    asm = SweepAssembler(mounting=cfg.mounting(), scan_angle=cfg.scan_angle)
-
-    def add(rec, angle):
-        s = rec.scan
-        asm.add_scan(s.ranges, s.angle_min, s.angle_increment, angle, s.range_min, s.range_max)
-
+def rebuild_stop_and_go(chain, inputs: Inputs, cfg: DetectorConfig) -> Rebuilt | None:
+    sg = pipeline.StopAndGo(cfg)
     picks, notes = _picks(
         chain,
         inputs.joints,
         inputs.scans,
         cfg.settle_tolerance,
         cfg.settle_velocity,
-        add,
+        lambda rec, angle: sg.add(rec.scan, angle),
         inputs.move_done,
         cfg.settle_time,
     )
     if len(picks) < 2:
         return None
-    sweep = asm.sweep()
-    return Rebuilt(
-        "stop_and_go",
-        sweep,
-        len(picks),
-        len(picks) * asm.beams_per_scan,
-        picks[0].scan.scan.stamp_ns,
-        picks[-1].scan.scan.stamp_ns,
-        chain.start,
-        chain.end,
-        notes,
-    )
+    swept = sg.swept()
+    swept.notes.extend(notes)
+    return Rebuilt(swept, chain.start, chain.end)
 
 
-def rebuild_passive(chain, inputs: Inputs, cfg: DetectConfig, kind: str) -> Rebuilt | None:
+def rebuild_passive(chain, inputs: Inputs, cfg: DetectorConfig, kind: str) -> Rebuilt | None:
+    """What a passive goal over the chain's range would assemble (sweeps.passive_selection),
+    through the pipeline. A sweep the live detector would abort (a gap in the joint stream)
+    is kept, with a note saying so, and fitted all the same (for diagnosis)."""
     lo, hi = min(chain.start, chain.end), max(chain.start, chain.end)
     sel = passive_selection(
         inputs.joints, inputs.scans, chain.rests[0].first, lo, hi, cfg.settle_tolerance
     )
     if sel is None or not sel.scans:
         return None
-    joints, rel = joint_stream_of([j.sample for j in sel.joints])
-    asm = ContinuousSweepAssembler(
-        mounting=cfg.mounting(),
-        scan_angle=cfg.scan_angle,
-        latency=cfg.latency,
-        max_gap=cfg.max_joint_gap,
-    )
-    for rec in sel.scans:
-        sc = rec.scan
-        asm.add_scan(
-            sc.ranges,
-            sc.angle_min,
-            sc.angle_increment,
-            rel(sc.stamp_ns),
-            sc.time_increment,
-            sc.range_min,
-            sc.range_max,
+    joints = [j.sample for j in sel.joints]
+    scans = [r.scan for r in sel.scans]
+    windows = [(sel.t_from_ns, sel.t_to_ns)]
+    try:
+        swept = pipeline.window_swept(scans, joints, windows, cfg, kind)
+    except pipeline.PipelineError as e:
+        if e.code != "peer_lost":
+            raise
+        lenient = DetectorConfig(
+            {**cfg.values, "max_joint_gap": 1e9}, cfg.mounting, cfg.mounting_source
         )
-    sweep, report = asm.sweep(joints, latency=cfg.latency)
-    notes = [report.summary()]
-    if report.dropped.get("joint_gap", 0):
-        notes.append(
-            f"{report.dropped['joint_gap']} beams in gaps between joint states longer than "
-            "max_joint_gap: plane_detector would abort this sweep"
-        )
-    return Rebuilt(
-        kind,
-        sweep,
-        report.scans_given,
-        report.beams_total,
-        sel.t_from_ns,
-        sel.t_to_ns,
-        lo,
-        hi,
-        notes,
-    )
+        swept = pipeline.window_swept(scans, joints, windows, lenient, kind)
+        swept.notes.append(f"plane_detector would abort this sweep: {e}")
+    return Rebuilt(swept, lo, hi)
 
 
-def find_sweeps(inputs: Inputs, cfg: DetectConfig, mode: str = "auto"):
+def find_sweeps(
+    inputs: Inputs, cfg: DetectorConfig, mode: str = "auto", opts: DetectOptions = DetectOptions()
+):
     """The sweeps of the bag, rebuilt (a list of Rebuilt; sweeps that give fewer than two scans
     are left out)."""
     if mode not in MODES:
         raise BagError(f"--mode must be one of {', '.join(MODES)}, got {mode!r}")
     rests = find_rests(inputs.joints, cfg.settle_velocity, cfg.settle_tolerance)
     out = []
-    for chain in find_chains(rests, cfg.max_stop):
-        if chain.span < cfg.min_span:
+    for chain in find_chains(rests, opts.max_stop):
+        if chain.span < opts.min_span:
             continue
         what = (
             f"the {chain.kind.replace('_', '-')} motion {math.degrees(chain.start):.1f}.."
@@ -425,53 +291,48 @@ def find_sweeps(inputs: Inputs, cfg: DetectConfig, mode: str = "auto"):
                 rb = rebuild_stop_and_go(chain, inputs, cfg)
             else:
                 rb = rebuild_passive(chain, inputs, cfg, "continuous")
-        except (SweepError, GeometryError) as e:
+        except (SweepError, GeometryError, pipeline.PipelineError) as e:
             inputs.notes.append(f"{what}: not rebuilt: {e}")
             continue
-        if rb is None or rb.scans < 2:
+        if rb is None or rb.swept.scans < 2:
             inputs.notes.append(f"{what}: fewer than two usable scans, not a sweep")
             continue
         out.append(rb)
     return out
 
 
-def fit_sweep(index: int, rb: Rebuilt, method: str, inputs: Inputs, cfg: DetectConfig):
+def fit_sweep(index: int, rb: Rebuilt, method: str, inputs: Inputs, cfg: DetectorConfig):
+    sw = rb.swept
     row = SweepFit(
         sweep=index,
-        kind=rb.kind,
-        start_ns=rb.start_ns,
-        end_ns=rb.end_ns,
+        kind=sw.kind,
+        start_ns=sw.start_ns,
+        end_ns=sw.end_ns,
         wrist_start=rb.wrist_start,
         wrist_end=rb.wrist_end,
-        scans=rb.scans,
-        points=len(rb.sweep),
+        scans=sw.scans,
+        points=len(sw.sweep),
         method=method,
-        notes=list(rb.notes),
+        notes=list(sw.notes),
     )
-    truth = _truth_at(inputs.truth, rb.start_ns) if inputs.truth else None
+    truth = _truth_at(inputs.truth, sw.start_ns) if inputs.truth else None
     if truth is not None:
         row.truth = _truth_dict(truth)
         changed = [
             m
             for t, m in inputs.truth
-            if rb.start_ns <= t <= rb.end_ns
+            if sw.start_ns <= t <= sw.end_ns
             and angle_between_normals([m.normal.x, m.normal.y, m.normal.z], row.truth["normal"])
             > 1e-12
         ]
         if changed:
             row.notes.append("the truth (/sim/plane) changed during this sweep")
-    if len(rb.sweep) < cfg.min_points:
-        row.problems = (
-            f"degenerate sweep: only {len(rb.sweep)} usable points of {rb.beams_aimed} beams "
-            f"(min_points {cfg.min_points})"
-        )
-        return row
     try:
-        est = fit_plane(rb.sweep, method=method)
-    except GeometryError as e:
-        row.problems = f"degenerate sweep ({type(e).__name__}): {e}"
+        judged = pipeline.judge(sw, method, cfg)
+    except pipeline.PipelineError as e:
+        row.problems = str(e)
         return row
-    report = check_plane(est, rb.sweep.scan_index, rb.scans, rb.beams_aimed, cfg.rules())
+    est, report = judged.est, judged.report
     row.normal = [float(v) for v in est.normal]
     row.offset = float(est.offset)
     row.plane_angle = float(est.plane_angle)
@@ -483,28 +344,36 @@ def fit_sweep(index: int, rb: Rebuilt, method: str, inputs: Inputs, cfg: DetectC
     return row
 
 
-def detect(bag: Bag, methods=("pca",), cfg: DetectConfig = DetectConfig(), mode: str = "auto"):
-    """(rows, inputs): every sweep of the bag fitted with every method. Raises NoJointStates
-    when the bag has no usable joint states."""
+def detect(
+    bag: Bag,
+    methods=("pca",),
+    cfg: DetectorConfig | None = None,
+    mode: str = "auto",
+    opts: DetectOptions = DetectOptions(),
+):
+    """(rows, inputs): every sweep of the bag fitted with every method (``cfg``: the detector's
+    configuration, plane_detector's defaults when None). Raises NoJointStates when the bag has
+    no usable joint states."""
+    cfg = cfg if cfg is not None else detector_config()
     bad = [m for m in methods if m not in METHODS]
     if bad:
         raise BagError(
             f"unknown method {', '.join(bad)}; choose from {', '.join(sorted(METHODS))}"
         )
-    if cfg.joint_topic not in bag.topics or not bag.topics[cfg.joint_topic].count:
+    if opts.joint_topic not in bag.topics or not bag.topics[opts.joint_topic].count:
         have = ", ".join(sorted(bag.topics)) or "none"
         raise NoJointStates(
-            f"{bag.path}: no {cfg.joint_topic} messages (topics: {have}); detect finds the "
+            f"{bag.path}: no {opts.joint_topic} messages (topics: {have}); detect finds the "
             "sweeps from the wrist's joint states, so it cannot detect anything in this bag"
         )
-    inputs = load_inputs(bag, cfg)
+    inputs = load_inputs(bag, cfg, opts)
     if not inputs.joints:
         raise NoJointStates(
-            f"{bag.path}: none of the {bag.topics[cfg.joint_topic].count} {cfg.joint_topic} "
+            f"{bag.path}: none of the {bag.topics[opts.joint_topic].count} {opts.joint_topic} "
             f"messages is usable for joint {cfg.joint_name!r} ({inputs.dropped or 'not named'})"
         )
     rows = []
-    for i, rb in enumerate(find_sweeps(inputs, cfg, mode), 1):
+    for i, rb in enumerate(find_sweeps(inputs, cfg, mode, opts), 1):
         for method in methods:
             rows.append(fit_sweep(i, rb, method, inputs, cfg))
     return rows, inputs

@@ -305,3 +305,162 @@ def scan_data(msg) -> ScanData:
         range_max=float(msg.range_max),
         ranges=ranges.astype(np.float64),
     )
+
+
+class InputGate:
+    """Every check an input passes, in one place, for one goal (plane_detector) or one bag
+    (``hlrf_bag detect``): the message checks, the stream checks and the source checks, with
+    the drops counted per reason and the messages received counted per input.
+
+    ``scan(scan, now_ns, seq)`` and ``joint(..., now_ns, seq)`` return the checked sample, or
+    None (dropped and counted; or, for a JointState, not naming the joint: not ours). ``seq``
+    is the message's publication sequence number (None: not checked). ``conflict`` is set once
+    two sources feed one input."""
+
+    TOPICS = ("scan", "joint_states", "wrist_pose")
+
+    def __init__(
+        self,
+        laser_frame: str,
+        joint_name: str,
+        window: StampWindow = StampWindow(),
+        limits: JointLimits = JointLimits(),
+    ):
+        self.laser_frame, self.joint_name, self.window = laser_frame, joint_name, window
+        self.scan_drops = DropCounter()
+        self.joint_drops = DropCounter()
+        self.scans_received = 0
+        self.joints_received = 0  # JointStates naming the joint
+        self._joint_check = JointStreamCheck(limits)
+        self._scan_order = StreamCheck()
+        self._sources = {t: SequenceCheck(t) for t in self.TOPICS}
+        self.conflict: str | None = None
+
+    def source(self, topic: str, seq) -> str | None:
+        """The conflict text when this message shows a second source on ``topic`` (first one
+        only: later calls return None)."""
+        text = self._sources[topic].check(seq)
+        if text is not None and self.conflict is None:
+            self.conflict = text
+            return text
+        return None
+
+    def scan(self, scan: ScanData, now_ns: int, seq=None):
+        """(ScanData or None, conflict text or None)."""
+        self.scans_received += 1
+        conflict = self.source("scan", seq)
+        drop = check_scan(scan, self.laser_frame, now_ns, self.window)
+        if drop is None:
+            drop = self._scan_order.check(scan.stamp_ns)
+        if drop is not None:
+            self.scan_drops.add(*drop)
+            return None, drop, conflict
+        return scan, None, conflict
+
+    def joint(self, names, positions, velocities, stamp: int, now_ns: int, seq=None):
+        """(JointSample or None, drop or None, conflict text or None); (None, None, None) for a
+        JointState that does not name the joint (other joints' publishers are fine)."""
+        sample, drop = check_joint(
+            names, positions, velocities, stamp, self.joint_name, now_ns, self.window
+        )
+        if sample is None and drop is None:
+            return None, None, None
+        self.joints_received += 1
+        conflict = self.source("joint_states", seq)  # only publishers of the joint count
+        if sample is not None:
+            drop = self._joint_check.check(sample)
+            if drop is not None:
+                sample = None
+        if drop is not None:
+            self.joint_drops.add(*drop)
+        return sample, drop, conflict
+
+    def dropped(self) -> dict:
+        """``{"scans": (dropped, received), "joint states": (...)}`` for the soundness rules."""
+        return {
+            "scans": (self.scan_drops.total, self.scans_received),
+            "joint states": (self.joint_drops.total, self.joints_received),
+        }
+
+
+class PoseTrack:
+    """The wrist poses (B_W T, 4x4) a goal saw on /wrist_pose, checked like every input, and
+    the pose during a sweep (``during``)."""
+
+    def __init__(self, base_frame: str, window: StampWindow = StampWindow(), limit: int = 2000):
+        self.base_frame, self.window, self.limit = base_frame, window, limit
+        self.poses: list = []  # (stamp_ns, 4x4)
+        self.drops = DropCounter()
+
+    def add(self, frame_id: str, stamp: int, now_ns: int, matrix) -> tuple | None:
+        """``matrix()`` gives the pose (it may raise ValueError for a non-finite one). The drop
+        ``(reason, text)``, or None when kept."""
+        if frame_id != self.base_frame:
+            drop = ("frame", f"frame_id {frame_id!r}, expected {self.base_frame!r}")
+        else:
+            drop = check_stamp(stamp, now_ns, self.window)
+            if drop is None:
+                try:
+                    self.poses.append((int(stamp), matrix()))
+                    if len(self.poses) > self.limit:
+                        del self.poses[: self.limit // 2]
+                except ValueError as e:
+                    drop = ("nonfinite", str(e))
+        if drop is not None:
+            self.drops.add(*drop)
+        return drop
+
+    def during(self, t0_ns: int, t1_ns: int, tolerance_s: float):
+        """The wrist's pose during [t0, t1] (ns): ``(pose, None)``, or ``(None, why)`` when no
+        pose is stamped within ``tolerance_s`` of the window or the wrist moved in it."""
+        tol = int(tolerance_s * 1e9)
+        inside = [(t, m) for t, m in self.poses if t0_ns - tol <= t <= t1_ns + tol]
+        if not inside:
+            return None, (
+                f"no /wrist_pose within {tolerance_s:g} s of the sweep"
+                if self.poses or self.drops.total
+                else "no /wrist_pose"
+            )
+        first = inside[0][1]
+        for _t, m in inside:
+            if np.abs(m - first).max() > 1e-6:
+                return None, "the wrist's pose changed during the sweep"
+        mid = (t0_ns + t1_ns) // 2
+        return min(inside, key=lambda tm: abs(tm[0] - mid))[1], None
+
+
+class Liveness:
+    """Whether a stream's source is gone: silent for longer than ``timeout`` s (``first`` s
+    before its first message: a new subscription must first be matched), judged only while the
+    judge itself runs. After a pause of the judge longer than ``held_up`` s (a stopped process,
+    a loaded host) the queued messages come first, so the silence clock starts again from the
+    resumption and the source is not blamed for the judge's own pause."""
+
+    def __init__(self, started: float, timeout: float, first: float, held_up: float = 0.5):
+        self.started, self.timeout, self.first, self.held_up_limit = (
+            started,
+            timeout,
+            first,
+            held_up,
+        )
+        self.last: float | None = None  # monotonic time of the last message
+        self.held_up = 0.0  # the longest pause of the judge
+        self._watched: float | None = None
+        self._resumed: float | None = None
+
+    def heard(self, t: float) -> None:
+        self.last = t
+
+    def silence(self, now: float) -> float | None:
+        """The silence (s) when the source counts as gone, else None."""
+        prev, self._watched = self._watched, now
+        if prev is not None and now - prev > self.held_up_limit:
+            self.held_up = max(self.held_up, now - prev)
+            self._resumed = now
+            return None
+        last = self.last if self.last is not None else self.started
+        if self._resumed is not None:
+            last = max(last, self._resumed)
+        silent = now - last
+        limit = self.timeout if self.last is not None else max(self.timeout, self.first)
+        return silent if silent > limit else None

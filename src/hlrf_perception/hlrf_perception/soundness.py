@@ -48,7 +48,7 @@ class SoundnessRules:
     @classmethod
     def of(cls, values) -> "SoundnessRules":
         """The rules from any object with attributes of these names (the detector's
-        parameters, a bag replay's DetectConfig)."""
+        parameters, hlrf_bag detect: both from detector_config)."""
         return cls(**{f.name: getattr(values, f.name) for f in fields(cls)})
 
 

@@ -1,0 +1,451 @@
+"""The detector's configuration, one owner (pure, no rclpy): the parameter table of
+plane_detector and what its values mean for a sweep (the mounting in use, the soundness rules,
+the stamp window, the joint limits). plane_detector's parameters and ``hlrf_bag detect --params``
+both go through it, so an offline rebuild is configured exactly as the live node is: unknown
+keys are refused with their names, and a ``mounting_file`` wins over ``mounting_translation`` /
+``mounting_rpy`` in both.
+
+    cfg = DetectorConfig.from_values({"method": "msac"})        # validated, defaults filled
+    cfg = DetectorConfig.from_params_file("cell.yaml")           # plane_detector: ros__parameters
+    cfg.mounting, cfg.rules, cfg.window, cfg.joint_limits, cfg.values["scan_angle"]
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hlrf_common.params import ConfigError, Param, ParamTable
+
+from .estimators import METHODS
+from .geometry import NOMINAL_MOUNTING, Mounting
+from .inputs import JointLimits, StampWindow
+from .soundness import SoundnessRules
+
+TWO_PI = 2.0 * math.pi
+NODE_NAME = "plane_detector"
+
+
+def _mounting_file_problem(path: str):
+    """Why a mounting_file cannot be used, or None (checked before the value is accepted)."""
+    if not path:
+        return None
+    from .handeye import HandEyeError, read_mounting_file
+
+    try:
+        read_mounting_file(path)
+    except (OSError, HandEyeError) as e:
+        return f"mounting_file {path!r}: {e}"
+    return None
+
+
+def _limits_in_order(v):
+    if v["wrist_lower_limit"] >= v["wrist_upper_limit"]:
+        return (
+            f"wrist_lower_limit ({v['wrist_lower_limit']}) must be below wrist_upper_limit "
+            f"({v['wrist_upper_limit']})"
+        )
+    if (
+        not v["wrist_lower_limit"] - 1e-9
+        <= v["wrist_start"]
+        <= v["wrist_end"]
+        <= v["wrist_upper_limit"] + 1e-9
+    ):
+        return (
+            f"the default sweep wrist_start..wrist_end ({v['wrist_start']}..{v['wrist_end']}) "
+            f"must lie within the wrist limits ({v['wrist_lower_limit']}.."
+            f"{v['wrist_upper_limit']}) and start <= end"
+        )
+    return None
+
+
+TABLE = ParamTable(
+    [
+        Param("method", "pca", "default estimator", choices=tuple(sorted(METHODS))),
+        Param(
+            "scan_angle",
+            math.radians(40.0),
+            "theta_s: part of each scan kept around the LRF axis (rad)",
+            lo=0.01,
+            hi=math.radians(240.0),
+        ),
+        Param("wrist_start", 0.0, "default first wrist angle (rad)", lo=-TWO_PI, hi=TWO_PI),
+        Param(
+            "wrist_end",
+            math.radians(300.0),
+            "default last wrist angle (rad)",
+            lo=-TWO_PI,
+            hi=TWO_PI,
+        ),
+        Param(
+            "wrist_step",
+            math.radians(30.0),
+            "default wrist step of a stop_and_go sweep (rad)",
+            lo=1e-3,
+            hi=TWO_PI,
+        ),
+        Param(
+            "wrist_lower_limit",
+            0.0,
+            "wrist soft limit (rad): sweeps outside are refused",
+            lo=-TWO_PI,
+            hi=TWO_PI,
+        ),
+        Param(
+            "wrist_upper_limit",
+            math.radians(300.0),
+            "wrist soft limit (rad)",
+            lo=-TWO_PI,
+            hi=TWO_PI,
+        ),
+        Param(
+            "velocity",
+            1.0,
+            "default wrist speed of a continuous sweep (rad/s)",
+            lo=0.0,
+            lo_open=True,
+            hi=20.0,
+        ),
+        Param(
+            "max_velocity",
+            4.0,
+            "fastest continuous sweep a goal may ask for (rad/s)",
+            lo=0.0,
+            lo_open=True,
+            hi=20.0,
+        ),
+        Param(
+            "passive_timeout",
+            30.0,
+            "default s a passive goal waits for the motion",
+            lo=0.0,
+            lo_open=True,
+            hi=600.0,
+        ),
+        Param(
+            "joint_name", "wrist_joint", "joint in /joint_states that turns the LRF", nonempty=True
+        ),
+        Param(
+            "wrist_frame",
+            "wrist_link",
+            "frame {W} of the published plane and cloud",
+            nonempty=True,
+        ),
+        Param(
+            "laser_frame",
+            "laser",
+            "header.frame_id a /scan must carry (others are dropped)",
+            nonempty=True,
+        ),
+        Param(
+            "move_timeout",
+            15.0,
+            "s to wait for one /move_wrist goal",
+            lo=0.0,
+            lo_open=True,
+            hi=600.0,
+        ),
+        Param(
+            "settle_timeout",
+            5.0,
+            "s to wait for the wrist to settle after a move",
+            lo=0.0,
+            lo_open=True,
+            hi=600.0,
+        ),
+        Param(
+            "scan_timeout",
+            1.0,
+            "s to wait for a usable scan stamped after settling (the UBG sends one every 25 ms)",
+            lo=0.0,
+            lo_open=True,
+            hi=600.0,
+        ),
+        Param(
+            "server_wait",
+            5.0,
+            "s to wait for the /move_wrist server to appear",
+            lo=0.0,
+            lo_open=True,
+            hi=600.0,
+        ),
+        Param(
+            "joint_timeout",
+            1.0,
+            "s without any /joint_states while a goal needs them before the "
+            "wrist's driver counts as gone; also how late a joint state or scan stamped on "
+            "time may arrive (continuous, passive)",
+            lo=0.0,
+            lo_open=True,
+            hi=600.0,
+        ),
+        Param(
+            "settle_tolerance",
+            math.radians(0.2),
+            "settled when |position - target| is below this (rad)",
+            lo=0.0,
+            hi=1.0,
+        ),
+        Param(
+            "settle_velocity",
+            0.01,
+            "settled when |velocity| is below this (rad/s)",
+            lo=0.0,
+            hi=10.0,
+        ),
+        Param(
+            "settle_time", 0.0, "extra s to wait after the joint reports settled", lo=0.0, hi=10.0
+        ),
+        Param(
+            "stamp_max_age",
+            2.0,
+            "messages stamped more than this many s before now are dropped",
+            lo=0.0,
+            lo_open=True,
+            hi=3600.0,
+        ),
+        Param(
+            "stamp_max_future",
+            StampWindow.max_future,
+            "messages stamped more than this many s after now are dropped (the clock "
+            "tolerance between the drivers' hosts and this one)",
+            lo=0.0,
+            hi=3600.0,
+        ),
+        Param(
+            "joint_max_velocity",
+            JointLimits.max_velocity,
+            "a joint state reporting, or moving, faster than this (rad/s) is dropped as "
+            "implausible",
+            lo=0.0,
+            lo_open=True,
+            hi=1000.0,
+        ),
+        Param(
+            "joint_max_acceleration",
+            JointLimits.max_acceleration,
+            "a joint state whose velocity changed faster than this (rad/s^2) is dropped as "
+            "implausible",
+            lo=0.0,
+            lo_open=True,
+            hi=1e5,
+        ),
+        Param(
+            "joint_velocity_tolerance",
+            JointLimits.velocity_tolerance,
+            "how far a joint state's reported velocity may be from its position change (rad/s)",
+            lo=0.0,
+            hi=100.0,
+        ),
+        Param(
+            "joint_position_noise",
+            JointLimits.position_noise,
+            "a joint position reading's own noise (rad; an encoder tick)",
+            lo=0.0,
+            hi=1.0,
+        ),
+        Param(
+            "max_stops",
+            1000,
+            "most stops a stop_and_go goal may ask for (a smaller wrist_step is refused)",
+            lo=2,
+            hi=100000,
+        ),
+        Param("base_frame", "base_link", "frame of /wrist_pose and /plane_base", nonempty=True),
+        Param(
+            "pose_tolerance",
+            1.0,
+            "a /wrist_pose stamped within this (s) of the sweep gives the plane in base_frame",
+            lo=0.0,
+            hi=3600.0,
+        ),
+        Param(
+            "mounting_file",
+            "",
+            "a mounting YAML (hlrf_mounting/1, from calibrate_mounting): "
+            "the mounting from it instead of mounting_translation / mounting_rpy",
+            check=lambda path: _mounting_file_problem(path),
+        ),
+        Param(
+            "idle_unsubscribe",
+            10.0,
+            "s after a goal until /scan and /joint_states are unsubscribed (an idle detector "
+            "then costs nothing; 0 = at once)",
+            lo=0.0,
+            hi=3600.0,
+        ),
+        Param(
+            "latency",
+            0.0,
+            "s added to every scan's beam times before the joint states are interpolated "
+            "(continuous, passive): the offset from the scan clock to the joint clock; a "
+            "round_trip goal measures it",
+            lo=-1.0,
+            hi=1.0,
+        ),
+        Param(
+            "max_joint_gap",
+            0.25,
+            "continuous, passive: beams in a gap between joint states longer than this (s) "
+            "cannot be placed; such a gap aborts the goal (the joint stream stopped). 50 Hz "
+            "joint states are 20 ms apart; a loaded driver may miss a few",
+            lo=0.0,
+            lo_open=True,
+            hi=10.0,
+        ),
+        Param(
+            "mounting_translation",
+            list(NOMINAL_MOUNTING.translation),
+            "{W}->{S} translation (m)",
+            length=3,
+            lo=-2.0,
+            hi=2.0,
+        ),
+        Param(
+            "mounting_rpy",
+            [NOMINAL_MOUNTING.roll, NOMINAL_MOUNTING.pitch, NOMINAL_MOUNTING.yaw],
+            "{W}->{S} roll, pitch, yaw (rad)",
+            length=3,
+            lo=-TWO_PI,
+            hi=TWO_PI,
+        ),
+        Param("min_points", 30, "fewest usable points a sweep may have", lo=3),
+        Param(
+            "max_rms",
+            SoundnessRules.max_rms,
+            "largest rms residual of a sound plane (m)",
+            lo=0.0,
+            lo_open=True,
+            hi=1.0,
+        ),
+        Param(
+            "min_scans", SoundnessRules.min_scans, "fewest scans that must contribute points", lo=2
+        ),
+        Param(
+            "min_scan_points",
+            SoundnessRules.min_scan_points,
+            "points a scan must give to count as contributing",
+            lo=1,
+        ),
+        Param(
+            "min_valid_fraction",
+            SoundnessRules.min_valid_fraction,
+            "fewest usable beams, as a fraction of the beams aimed into the fan",
+            lo=0.0,
+            hi=1.0,
+        ),
+        Param(
+            "min_eigen_ratio",
+            SoundnessRules.min_eigen_ratio,
+            "smallest lambda2/lambda1 of a sound plane",
+            lo=1.0,
+        ),
+        Param(
+            "min_inlier_fraction",
+            SoundnessRules.min_inlier_fraction,
+            "fewest inliers a robust fit may keep, as a fraction of its points",
+            lo=0.0,
+            hi=1.0,
+        ),
+        Param(
+            "min_rms",
+            SoundnessRules.min_rms,
+            "smallest rms residual of a sound plane (m): the sensor's noise floor; real "
+            "ranges never fit this well",
+            lo=0.0,
+            hi=1.0,
+        ),
+        Param(
+            "max_dropped_fraction",
+            SoundnessRules.max_dropped_fraction,
+            "largest fraction of a goal's scans, or of its joint states, that may have been "
+            "dropped for the plane to be sound",
+            lo=0.0,
+            hi=1.0,
+        ),
+    ],
+    checks=[_limits_in_order],
+)
+
+
+def mounting_of(values) -> tuple[Mounting, str]:
+    """The mounting the detector uses, and where it came from: the ``mounting_file`` when one
+    is set (a calibration), else ``mounting_translation`` / ``mounting_rpy``. ConfigError when
+    the file cannot be used."""
+    path = values["mounting_file"]
+    if path:
+        from .handeye import HandEyeError, read_mounting_file
+
+        try:
+            return read_mounting_file(path).mounting, f"mounting_file {path}"
+        except (OSError, HandEyeError) as e:
+            raise ConfigError(f"mounting_file {path!r}: {e}") from None
+    r, p, y = values["mounting_rpy"]
+    return Mounting(tuple(values["mounting_translation"]), r, p, y), "parameters"
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    """Validated detector parameter values and what they resolve to."""
+
+    values: dict
+    mounting: Mounting = field(compare=False)
+    mounting_source: str = "parameters"
+
+    @classmethod
+    def from_values(cls, values=None) -> "DetectorConfig":
+        """From parameter values (missing ones take their defaults); ConfigError names the
+        first bad or unknown parameter."""
+        v = TABLE.validate(dict(values or {}))
+        m, source = mounting_of(v)
+        return cls(v, m, source)
+
+    @classmethod
+    def from_params_file(cls, path, node: str = NODE_NAME) -> "DetectorConfig":
+        """From the ``<node>: ros__parameters:`` section of a ROS 2 parameter file (untrusted:
+        hlrf_common.safe_yaml). ConfigError names the file and the problem; unknown keys are
+        refused by name (a misspelt key must not pass silently)."""
+        from hlrf_common.safe_yaml import YamlInputError, load_file
+
+        try:
+            doc = load_file(path)
+        except YamlInputError as e:
+            raise ConfigError(str(e)) from None
+        params = None
+        if isinstance(doc, dict):
+            for key, section in doc.items():
+                if str(key).strip("/").split("/")[-1] == node and isinstance(section, dict):
+                    params = section.get("ros__parameters") or {}
+        if params is None:
+            raise ConfigError(f"{path}: no {node}: ros__parameters: section")
+        if not isinstance(params, dict):
+            raise ConfigError(f"{path}: {node}.ros__parameters is not a mapping")
+        try:
+            return cls.from_values(params)
+        except ConfigError as e:
+            raise ConfigError(f"{Path(path)}: {e}") from None
+
+    def __getattr__(self, name):
+        try:
+            return self.values[name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+    @property
+    def rules(self) -> SoundnessRules:
+        return SoundnessRules.of(self)
+
+    @property
+    def window(self) -> StampWindow:
+        return StampWindow(self.values["stamp_max_age"], self.values["stamp_max_future"])
+
+    @property
+    def joint_limits(self) -> JointLimits:
+        v = self.values
+        return JointLimits(
+            v["joint_max_velocity"],
+            v["joint_max_acceleration"],
+            v["joint_velocity_tolerance"],
+            v["joint_position_noise"],
+        )
