@@ -146,3 +146,46 @@ def test_bad_arguments_are_refused_with_a_message():
     ):
         r = run_calibrate(*args, timeout=60)
         assert r.returncode == 2 and word in r.stderr, r.stderr
+
+
+def test_calibrate_mounting_starts_from_the_mounting_the_detector_uses(procs, ros, tmp_path):
+    """A detector started with a mounting_file uses that mounting, not its mounting_*
+    parameters; it publishes it latched on /plane_detector/mounting and calibrate_mounting starts
+    from it (it used to read the parameters over GetParameters and start from the nominal)."""
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from hlrf_perception import handeye as he
+    from hlrf_perception.conversions import pose_matrix
+    from hlrf_perception.geometry import Mounting
+
+    used = Mounting((0.004, 0.118, -0.002), -1.56, -1.5608, 0.0)
+    cal = he.MountingCalibration(
+        mounting=used,
+        covariance=np.eye(6) * 1e-10,
+        date="2026-12-21",
+        source="test",
+        num_poses=5,
+        rms_residual=0.001,
+    )
+    path = tmp_path / "mounting.yaml"
+    he.write_mounting_file(path, cal)
+    procs.node("hlrf_sim", "sim_node", params={**SIM, "seed": 6})
+    procs.node("hlrf_perception", "plane_detector", params={"mounting_file": str(path)})
+    ros.wait_for_nodes({"sim_node", "plane_detector"}, procs=procs)
+    got = []
+    qos = QoSProfile(
+        depth=1,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        reliability=ReliabilityPolicy.RELIABLE,
+    )
+    ros.node.create_subscription(PoseStamped, "plane_detector/mounting", got.append, qos)
+    ros.wait_for(lambda: got, 10.0, "/plane_detector/mounting")
+    assert got[-1].header.frame_id == "wrist_link"
+    np.testing.assert_allclose(pose_matrix(got[-1].pose), used.matrix(), atol=1e-9)
+    # The refused pose set stops after the first sweep; the nominal it printed is the file's.
+    r = run_calibrate("--tilt", "2", "--standoffs", "0.8", "--step", "60")
+    assert r.returncode == 2, r.stdout + r.stderr
+    line = next(x for x in r.stdout.splitlines() if "nominal mounting" in x)
+    t = [float(v) for v in line.split("t = [")[1].split("]")[0].split(",")]
+    np.testing.assert_allclose(t, used.translation, atol=1e-9)

@@ -18,7 +18,6 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>hlrf_sim</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -33,8 +33,8 @@ class CalibrationFailed(RuntimeError):
 
 
 class _Cell:
-    """The graph as this tool sees it: /wrist_pose, /move_tool, /detect_plane, the detector's
-    mounting parameters."""
+    """The graph as this tool sees it: /wrist_pose, /move_tool, /detect_plane, the mounting
+    the detector uses."""
 
     def __init__(self):
         import rclpy
@@ -89,23 +89,38 @@ class _Cell:
             time.sleep(0.02)
         raise CalibrationFailed(f"no new /wrist_pose within {timeout:g} s")
 
-    def detector_mounting(self):
-        """The mounting plane_detector uses (its parameters), as the nominal start."""
-        from rcl_interfaces.srv import GetParameters
+    def detector_mounting(self, timeout: float = 5.0):
+        """The mounting plane_detector uses (latched on /plane_detector/mounting: a
+        mounting_file wins over its mounting_* parameters there), as the nominal start."""
+        from geometry_msgs.msg import PoseStamped
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-        from hlrf_perception.geometry import Mounting
+        from hlrf_perception.conversions import pose_matrix
+        from hlrf_perception.geometry import GeometryError, Mounting
 
-        cli = self.node.create_client(GetParameters, "/plane_detector/get_parameters")
-        if not cli.wait_for_service(timeout_sec=5.0):
-            raise CalibrationFailed("/plane_detector/get_parameters not available")
-        resp = self.ec.call(
-            cli,
-            GetParameters.Request(names=["mounting_translation", "mounting_rpy"]),
-            timeout=5.0,
-            idempotent=True,
+        got = []
+        qos = QoSProfile(
+            depth=1,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+            reliability=ReliabilityPolicy.RELIABLE,
         )
-        t, rpy = (list(v.double_array_value) for v in resp.values)
-        return Mounting(tuple(t), *rpy)
+        sub = self.node.create_subscription(
+            PoseStamped, "plane_detector/mounting", got.append, qos
+        )
+        try:
+            deadline = time.monotonic() + timeout
+            while not got and time.monotonic() < deadline:
+                time.sleep(0.02)
+        finally:
+            self.node.destroy_subscription(sub)
+        if not got:
+            raise CalibrationFailed(
+                f"no /plane_detector/mounting within {timeout:g} s (is plane_detector running?)"
+            )
+        try:
+            return Mounting.from_matrix(pose_matrix(got[-1].pose))
+        except (GeometryError, ValueError) as e:
+            raise CalibrationFailed(f"/plane_detector/mounting: {e}") from None
 
     def move_to(self, pose: np.ndarray, timeout: float) -> np.ndarray:
         from hlrf_perception.conversions import pose_matrix, pose_msg

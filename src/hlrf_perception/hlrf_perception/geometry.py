@@ -149,6 +149,21 @@ class Mounting:
         """W_S T as a 4x4 homogeneous matrix."""
         return homogeneous(self.rotation, self.offset)
 
+    @classmethod
+    def from_matrix(cls, t, yaw_at_lock: float = _DEFAULT_RPY[2]) -> "Mounting":
+        """The Mounting of a 4x4 W_S T (rpy by rpy_from_matrix: at the gimbal lock of the
+        default orientation, yaw is ``yaw_at_lock``, the default's)."""
+        t = np.asarray(t, dtype=float)
+        if t.shape != (4, 4) or not np.isfinite(t).all():
+            raise GeometryError(f"mounting must be a finite 4x4 matrix, got shape {t.shape}")
+        roll, pitch, yaw = rpy_from_matrix(t[:3, :3], yaw_at_lock)
+        return cls(tuple(float(v) for v in t[:3, 3]), roll, pitch, yaw)
+
+
+# The nominal mounting (the paper's simulation: d = 115 mm along y_w, central axis along z_w):
+# the one home of its numbers (parameter defaults, the sim, the tools take it from here).
+NOMINAL_MOUNTING = Mounting()
+
 
 def beam_angles(
     num_beams: int, angle_increment: float = UBG_ANGLE_INCREMENT, center: float = 0.0
