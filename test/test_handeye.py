@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from hlrf_perception import handeye as he
+from hlrf_perception.fit_common import tangent_basis
 from hlrf_perception.geometry import (
     UBG_ANGLE_INCREMENT,
     GeometryError,
@@ -19,6 +20,8 @@ from hlrf_perception.geometry import (
     rpy_matrix,
     wrist_angles,
 )
+from hlrf_perception.handeye import common as he_common
+from hlrf_perception.handeye import solver as he_solver
 from hlrf_sim.handeye_sim import plate_in_wrist, sweeps_at_poses
 from hlrf_sim.noise import GaussianNoise, NoNoise, Outliers, UniformNoise
 from hlrf_sim.world import LrfModel, Plate
@@ -84,7 +87,7 @@ def test_noise_free_sweeps_recover_every_mounting_parameter_and_the_plate():
 
 def test_the_nominal_start_is_far_from_the_truth_so_recovery_means_something():
     e0, _ = he.residuals_and_jacobian(
-        he._stack(sweeps(), 0.02, 5.6),
+        he_common._stack(sweeps(), 0.02, 5.6),
         np.concatenate([NOMINAL.offset, np.zeros(3)]),
         NOMINAL.rotation,
         PLATE_B.plane,
@@ -97,7 +100,7 @@ def test_the_nominal_start_is_far_from_the_truth_so_recovery_means_something():
 
 
 def _fd_jacobian(beams, theta, r0, plate, h=1e-6):
-    e1, e2 = he.tangent_basis(plate.normal)
+    e1, e2 = tangent_basis(plate.normal)
 
     def res(t=theta, pl=plate):
         return he.residuals_and_jacobian(beams, t, r0, pl, want_jacobian=False)[0]
@@ -119,7 +122,7 @@ def _fd_jacobian(beams, theta, r0, plate, h=1e-6):
 
 
 def test_analytic_jacobian_matches_central_differences_away_from_the_nominal():
-    beams = he._stack(sweeps(), 0.02, 5.6)
+    beams = he_common._stack(sweeps(), 0.02, 5.6)
     # A rotation vector of ~2 deg, so the SO(3) left Jacobian is not the identity.
     theta = true_params() + np.array([1e-3, -2e-3, 1e-3, 0.01, -0.02, 0.015])
     plate = PlaneModel.from_point_normal([0.01, 0.02, 0.81], [0.05, -0.03, -1.0])
@@ -231,7 +234,7 @@ def test_poses_that_only_move_along_z_w_leave_z_and_the_rotation_unobservable_an
     assert res.unobservable[:2] == ["z", "rotation_about_z_w"]
     # Held at the nominal values: z exactly, and no turn about the wrist axis.
     assert res.params[2] == pytest.approx(NOMINAL.offset[2], abs=1e-12)
-    held = he._span(res.observability.null_space)
+    held = he_solver._span(res.observability.null_space)
     dev = (res.params - np.concatenate([NOMINAL.offset, np.zeros(3)])) / LOOSE.mounting_scale
     assert np.max(np.abs(held @ dev)) < 1e-9
     with pytest.raises(he.UnobservableError) as err:
@@ -432,7 +435,7 @@ def test_simulated_plate_fixed_in_base_reads_what_lrf_model_reads_of_the_same_pl
     np.testing.assert_array_equal(sw.ranges, direct)
     # And the calibration's own model predicts those ranges with the true mounting.
     e, _ = he.residuals_and_jacobian(
-        he._stack([sw], 0.02, 5.6), true_params(), NOMINAL.rotation, PLATE_B.plane, False
+        he_common._stack([sw], 0.02, 5.6), true_params(), NOMINAL.rotation, PLATE_B.plane, False
     )
     assert np.max(np.abs(e)) < 1e-12
 

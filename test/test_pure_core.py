@@ -17,6 +17,7 @@ ROS_LAYER = {
     "urg_node",
     "wrist_node",
     "plane_detector_node",
+    "detector_session",
     "sim_node",
     "alignment_server",
     "demo",
@@ -29,9 +30,13 @@ ROS_LAYER = {
 def core_modules():
     mods = []
     for pkg in sorted(p for p in SRC.iterdir() if (p / "setup.py").is_file()):
-        for f in sorted((pkg / pkg.name).glob("*.py")):
-            name = f"{pkg.name}.{f.stem}"
-            if f.stem not in ROS_LAYER and f.stem != "__init__" and name not in COMMON_ROS:
+        root = pkg / pkg.name
+        for f in sorted(root.rglob("*.py")):
+            parts = (pkg.name, *f.relative_to(root).with_suffix("").parts)
+            if parts[-1] == "__init__":  # a subpackage is checked as itself
+                parts = parts[:-1]
+            name = ".".join(parts)
+            if len(parts) > 1 and parts[-1] not in ROS_LAYER and name not in COMMON_ROS:
                 mods.append(name)
     return mods
 
