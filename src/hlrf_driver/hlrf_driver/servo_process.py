@@ -34,6 +34,9 @@ from .dynamixel_servo import DynamixelServo, ServoError, ServoState
 RECONNECT_MIN = 0.25  # s, first retry after a failure; doubles up to RECONNECT_MAX
 RECONNECT_MAX = 5.0
 SAMPLE_GAP = 0.1  # s between two good samples' stamps: reported with its cause
+# A read whose transaction took longer than this (s) is no sample: its stamp (the midpoint) is
+# unknown by half its span (the process held up mid-read, e.g.); dropped, counted as a slow read.
+MAX_READ_SPAN = SAMPLE_GAP
 
 
 @dataclass(frozen=True)
@@ -67,6 +70,7 @@ class WristSampler:
         self._last_poll: float | None = None
         self._gap_polls = 0.0
         self._gap_fails = 0
+        self._gap_slow = 0  # reads over MAX_READ_SPAN since the last good sample
 
     def configure(self, **changes) -> None:
         self.cfg = replace(self.cfg, **changes)
@@ -146,6 +150,10 @@ class WristSampler:
                     )
                 )
             return
+        t0, t1 = self.servo.last_span
+        if t1 - t0 > MAX_READ_SPAN:
+            self._gap_slow += 1
+            return
         self._account_gap(st)
         self._last_good, self._fail_since = st.stamp, None
         s = self.servo
@@ -153,6 +161,7 @@ class WristSampler:
 
     def _account_gap(self, st: ServoState) -> None:
         prev, fails, polls = self._last_good, self._gap_fails, self._gap_polls
+        slow, self._gap_slow = self._gap_slow, 0
         self._gap_fails, self._gap_polls = 0, 0.0
         if not math.isfinite(prev):
             return
@@ -167,8 +176,9 @@ class WristSampler:
         else:
             cause = "slow read"
         text = (
-            f"{gap * 1000:.0f} ms: {cause} ({fails} failed reads, polls up to "
-            f"{polls * 1000:.0f} ms apart, the read {span * 1000:.1f} ms)"
+            f"{gap * 1000:.0f} ms: {cause} ({fails} failed reads, {slow} reads over "
+            f"{MAX_READ_SPAN * 1000:.0f} ms dropped, polls up to {polls * 1000:.0f} ms apart, "
+            f"the read {span * 1000:.1f} ms)"
         )
         self.emit(("gap", gap, cause, text))
 
