@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import print_table  # noqa: E402
+from common import MET, NOT_MET, exit_status, print_table, target  # noqa: E402
 from hlrf_perception import handeye as he  # noqa: E402
 from hlrf_perception.estimators import fit_plane  # noqa: E402
 from hlrf_perception.geometry import (  # noqa: E402
@@ -242,12 +242,19 @@ def main() -> int:
         ],
         rows,
     )
-    ok = ok_rec and ok_normal
-    print(
-        f"recommended pose set (C): parameter targets {'met' if ok_rec else 'NOT met'}, "
-        f"normal-error target {'met' if ok_normal else 'NOT met'}"
+    # The verdicts go to bench/common's record too, so `make bench`'s summary lists them (and
+    # a miss here fails `make bench`).
+    target(
+        "bench_handeye",
+        "recommended pose set (C): every mounting parameter within its target over the seeds",
+        MET if ok_rec else NOT_MET,
     )
-    return 0 if ok else 1
+    target(
+        "bench_handeye",
+        f"the calibrated normal error within {TARGET_NORMAL_RATIO}x that with the true mounting",
+        MET if ok_normal else NOT_MET,
+    )
+    return exit_status("bench_handeye")
 
 
 if __name__ == "__main__":

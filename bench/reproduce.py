@@ -676,7 +676,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer trials and cells (CI)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", type=Path, default=ROOT / "docs", help="where results go (docs/)")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="where results go (default docs/; with --quick bench/out/quick/, so a quick run "
+        "never overwrites the committed results)",
+    )
     ap.add_argument("--compare", type=Path, help="an earlier results.json to check against")
     ap.add_argument("--no-figures", action="store_true")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2 cores)")
@@ -692,6 +698,8 @@ def main(argv=None) -> int:
         help="where every number of the run is kept for --report-only (bench/out/, ignored)",
     )
     args = ap.parse_args(argv)
+    if args.out is None:
+        args.out = HERE / "out" / "quick" if args.quick else ROOT / "docs"
     if args.report_only:
         import reproduce_report
 

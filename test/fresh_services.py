@@ -69,7 +69,7 @@ def probe(procs, ros, count: int, timeout: float = 3.0, progress=None) -> dict:
 
 def summary(r: dict) -> str:
     w, lost = r["waits"], r["lost"]
-    text = f"{len(lost)} lost of {len(w) + len(lost)}"
+    text = f"{len(lost)} lost of {len(w)}"  # every probe that became ready has a wait
     if lost:
         text += f" ({[i for i in lost if i in r['served']]} served: responses lost)"
     if w:

@@ -144,25 +144,27 @@ class Player(HlrfNode):
         pubs = self._pubs
         clock = self._clock
         min_clock_step = int(1e9 / self.clock_rate) if clock else 0
-        for m in self.messages:
-            if sched.rate > 0:
-                due = t0 + sched.due(m.log_time)
-                if due > time.monotonic() and not self._wait(
-                    due, lambda now: sched.bag_time(now - t0)
-                ):
+        try:  # (an interrupted play counts its time too)
+            for m in self.messages:
+                if sched.rate > 0:
+                    due = t0 + sched.due(m.log_time)
+                    if due > time.monotonic() and not self._wait(
+                        due, lambda now: sched.bag_time(now - t0)
+                    ):
+                        return
+                elif self._stop.is_set():
                     return
-            elif self._stop.is_set():
-                return
-            if clock is not None and (
-                last_clock is None or m.log_time - last_clock >= min_clock_step
-            ):
-                self._publish_clock(m.log_time)
-                last_clock = m.log_time
-            data = bytes(m.data)
-            pubs[m.topic].publish(data)
-            self.played += 1
-            self.played_bytes += len(data)
-        self.elapsed += time.monotonic() - t0
+                if clock is not None and (
+                    last_clock is None or m.log_time - last_clock >= min_clock_step
+                ):
+                    self._publish_clock(m.log_time)
+                    last_clock = m.log_time
+                data = bytes(m.data)
+                pubs[m.topic].publish(data)
+                self.played += 1
+                self.played_bytes += len(data)
+        finally:
+            self.elapsed += time.monotonic() - t0
 
     def on_shutdown(self):
         self._stop.set()
@@ -170,12 +172,15 @@ class Player(HlrfNode):
     def close(self):
         self._stop.set()
         self._thread.join(timeout=2.0)
-        rate = self.played / self.elapsed if self.elapsed > 0 else float("nan")
         mb = self.played_bytes / 1e6
+        rates = (
+            f" ({self.played / self.elapsed:.0f} msg/s, {mb / self.elapsed:.2f} MB/s)"
+            if self.elapsed > 0 and self.played
+            else ""
+        )
         print(
             f"[hlrf_bag play] played {self.played} messages ({mb:.3f} MB) of {self.bag.path} "
-            f"in {self.elapsed:.3f} s ({rate:.0f} msg/s, "
-            f"{mb / self.elapsed if self.elapsed > 0 else float('nan'):.2f} MB/s)",
+            f"in {self.elapsed:.3f} s{rates}",
             file=sys.stderr,
             flush=True,
         )

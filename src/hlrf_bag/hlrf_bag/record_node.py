@@ -97,6 +97,7 @@ class Recorder(HlrfNode):
         self._subs = {}
         self._refused = set()
         self._closed = False
+        self._stopping = False
         self._discover()
         self.create_timer(discovery_period, self._discover)
         self.create_timer(max(min(self.chunk_interval, 1.0) / 4.0, 0.02), self._flush)
@@ -112,7 +113,7 @@ class Recorder(HlrfNode):
         os.kill(os.getpid(), signal.SIGINT)  # the life cycle's own clean stop
 
     def _discover(self):
-        if self._closed:
+        if self._closed or self._stopping:  # (on_shutdown dropped the subscriptions)
             return
         log = self.get_logger()
         for name, types in self.get_topic_names_and_types():
@@ -158,6 +159,7 @@ class Recorder(HlrfNode):
             self.writer.flush_chunk(older_than=self.chunk_interval)
 
     def on_shutdown(self):
+        self._stopping = True
         for sub in self._subs.values():
             self.destroy_subscription(sub)
         self._subs = {}

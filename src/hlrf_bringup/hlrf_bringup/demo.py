@@ -434,21 +434,23 @@ def run_alignment_phase(args, client, params, log, out) -> int:
 
 def run_bag(args) -> int:
     """--bag: the bag's first sweep through plane_detector (use_sim_time, passive goal, the bag
-    replayed with --clock) beside hlrf_bag detect's offline rebuild of it."""
+    replayed with --clock) beside hlrf_bag detect's offline rebuild of it, both with the same
+    parameter file (the detector's configuration has one owner, detector_config)."""
     import subprocess
 
     from rclpy.action import ActionClient
     from rosgraph_msgs.msg import Clock
 
     from hlrf_bag.bag import Bag
-    from hlrf_bag.detect import detect
+    from hlrf_bag.detect import detect, detector_config
     from hlrf_bag.errors import BagError
     from hlrf_interfaces.action import DetectPlane
 
     from .graph import Graph, NodeSpec, _die_with_parent, default_params, executable_path
 
+    params = args.params or default_params("demo")
     try:
-        rows, _ = detect(Bag(args.bag), [args.method], mode="passive")
+        rows, _ = detect(Bag(args.bag), [args.method], detector_config(params), mode="passive")
     except BagError as e:
         print(f"demo: {e}", file=sys.stderr)
         return 2
@@ -463,11 +465,17 @@ def run_bag(args) -> int:
         f"`hlrf_bag play --clock --rate 0.5` of the bag, {args.method}",
         flush=True,
     )
+    if len(rows) > 1:
+        print(
+            f"the bag holds {len(rows)} sweeps: the first is replayed "
+            f"(`hlrf_bag detect {args.bag}` lists them all)",
+            flush=True,
+        )
     log = open(os.devnull, "w") if not args.verbose else sys.stderr
     out = None if args.verbose else log
     detector = Graph(
         [NodeSpec("hlrf_perception", "plane_detector")],
-        args.params or default_params("demo"),
+        params,
         ["-p", "use_sim_time:=true", "-p", f"method:={args.method}"],
         log=log,
         output=out,
@@ -616,6 +624,8 @@ def main(argv=None) -> int:
         ap.error(f"--step must be in (0, 180] degrees, got {args.step}")
     if args.noise < 0.0:
         ap.error(f"--noise must be >= 0 mm, got {args.noise}")
+    if args.seed < 0:
+        ap.error(f"--seed must be >= 0 (a numpy seed), got {args.seed}")
     if any(not 0.0 <= t < 60.0 for t in args.tilts):
         ap.error("--tilts must be in [0, 60) degrees")
     if not 0.0 <= args.align_tilt < 45.0:

@@ -87,6 +87,22 @@ _DESCRIPTIONS = {
 }
 
 
+# Bounds the table checks up front (a refusal then names the parameter and the value, not a
+# numpy error from inside the model).
+_BOUNDS = {
+    "seed": {"lo": 0},
+    "scan_period": {"lo": 0.0, "lo_open": True},
+    "noise_half_width": {"lo": 0.0},
+    "noise_sigma": {"lo": 0.0},
+    "dropout_rate": {"lo": 0.0, "hi": 1.0},
+    "gross_rate": {"lo": 0.0, "hi": 1.0},
+    "em": {"lo": 0.0},
+    "wrist_max_velocity": {"lo": 0.0, "lo_open": True},
+    "wrist_max_acceleration": {"lo": 0.0, "lo_open": True},
+    "wrist_settle_time": {"lo": 0.0},
+}
+
+
 def _sim_params() -> list:
     """One read-only parameter per SimConfig field (same name, same default)."""
     out = []
@@ -100,7 +116,15 @@ def _sim_params() -> list:
             default = [float(v) for v in default]
         elif isinstance(default, int) and not isinstance(default, bool):
             default = int(default)
-        out.append(Param(f.name, default, _DESCRIPTIONS.get(f.name, f.name), read_only=True))
+        out.append(
+            Param(
+                f.name,
+                default,
+                _DESCRIPTIONS.get(f.name, f.name),
+                read_only=True,
+                **_BOUNDS.get(f.name, {}),
+            )
+        )
     return out
 
 
