@@ -47,12 +47,12 @@ def motion_time(vmax, amax, settle, start, end) -> float:
 
 
 def graph_part():
+    from hlrf_geometry.geometry import angle_between_normals
     from rclpy.action import ActionClient
 
     from graph_helpers import normal_of, true_plane
     from harness import ProcessGroup, RosClient
     from hlrf_interfaces.action import DetectPlane, MoveWrist
-    from hlrf_perception.geometry import angle_between_normals
 
     t_motion = motion_time(2.0, WRIST["wrist_max_acceleration"], 0.0, 0.0, R(300.0))
     rows, ok_time, ok_acc = [], True, True

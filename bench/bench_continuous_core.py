@@ -24,6 +24,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from hlrf_geometry.geometry import angle_between_normals, plane_angle  # noqa: E402
+
 from common import median_time, print_table  # noqa: E402
 from hlrf_perception.continuous import (  # noqa: E402
     HERMITE_JUMP_CONSTANT,
@@ -34,7 +36,6 @@ from hlrf_perception.continuous import (  # noqa: E402
     normal_azimuth,
 )
 from hlrf_perception.estimators import fit_plane  # noqa: E402
-from hlrf_perception.geometry import angle_between_normals, plane_angle  # noqa: E402
 from hlrf_perception.sweep import SweepAssembler  # noqa: E402
 from hlrf_sim.recording import record_motion, record_stops  # noqa: E402
 from hlrf_sim.sim import SimConfig, Simulation  # noqa: E402

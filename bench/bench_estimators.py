@@ -56,18 +56,7 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from common import (  # noqa: E402
-    MET,
-    NOT_MET,
-    TIE,
-    exit_status,
-    limit_verdict,
-    median_ci,
-    print_table,
-    target,
-)
-from hlrf_perception.estimators import fit_plane  # noqa: E402
-from hlrf_perception.geometry import (  # noqa: E402
+from hlrf_geometry.geometry import (  # noqa: E402
     Mounting,
     PlaneModel,
     Sweep,
@@ -79,6 +68,18 @@ from hlrf_perception.geometry import (  # noqa: E402
     scans_to_sweep,
     wrist_angles,
 )
+
+from common import (  # noqa: E402
+    MET,
+    NOT_MET,
+    TIE,
+    exit_status,
+    limit_verdict,
+    median_ci,
+    print_table,
+    target,
+)
+from hlrf_perception.estimators import fit_plane  # noqa: E402
 
 PAPER_TIME_S = {"hough": 95.5318, "ransac": 0.4129, "pca": 0.0570}  # Sec. 4.3, 3.3 GHz quad core
 TILTS_DEG = (0.0, 10.0, 20.0, 30.0)

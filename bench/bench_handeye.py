@@ -33,10 +33,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import MET, NOT_MET, exit_status, print_table, target  # noqa: E402
-from hlrf_perception import handeye as he  # noqa: E402
-from hlrf_perception.estimators import fit_plane  # noqa: E402
-from hlrf_perception.geometry import (  # noqa: E402
+from hlrf_geometry.geometry import (  # noqa: E402
     UBG_ANGLE_INCREMENT,
     Mounting,
     angle_between_normals,
@@ -44,6 +41,10 @@ from hlrf_perception.geometry import (  # noqa: E402
     scans_to_sweep,
     wrist_angles,
 )
+
+from common import MET, NOT_MET, exit_status, print_table, target  # noqa: E402
+from hlrf_perception import handeye as he  # noqa: E402
+from hlrf_perception.estimators import fit_plane  # noqa: E402
 from hlrf_sim.handeye_sim import sweeps_at_poses  # noqa: E402
 from hlrf_sim.noise import UniformNoise  # noqa: E402
 from hlrf_sim.world import LrfModel, Plate, paper_beam_angles  # noqa: E402

@@ -20,11 +20,11 @@ from collections import Counter
 from pathlib import Path
 
 import yaml
+from hlrf_geometry.geometry import Mounting
 
 from hlrf_alignment.calibration import CalibrationTable
 from hlrf_alignment.loop import LoopConfig, run_alignment
 from hlrf_perception.estimators import fit_plane
-from hlrf_perception.geometry import Mounting
 from hlrf_perception.sweep import SweepAssembler, plan_wrist_angles
 from hlrf_sim.sim import SimConfig, Simulation
 
@@ -51,7 +51,7 @@ def make_curve(path: Path, pitch_deg: float):
         [
             sys.executable,
             "-m",
-            "hlrf_alignment.calibrate",
+            "hlrf_bringup.calibrate",
             "--geometry",
             "prototype",
             "--metric",

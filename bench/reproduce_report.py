@@ -1091,7 +1091,7 @@ minimax (docs/estimators.md) goes below it; with a real sensor's tails it is the
 
 
 CALIBRATE_TEXT = """
-`calibrate` (src/hlrf_alignment/hlrf_alignment/calibrate.py) measures the error of one
+`calibrate` (src/hlrf_bringup/hlrf_bringup/calibrate.py) measures the error of one
 measurement as the **angle between the fitted and the true normal** (metric `normal`): it is
 what the tool alignment suffers; the paper's θn − θp and the signed angle leave out the
 component across the tilt plane and are folded (or signed) at θp = 0, so they understate the

@@ -16,15 +16,15 @@ import math
 from pathlib import Path
 
 import numpy as np
-
-from hlrf_perception import handeye as he
-from hlrf_perception.geometry import (
+from hlrf_geometry.geometry import (
     UBG_ANGLE_INCREMENT,
     PlaneModel,
     beam_angles,
     rot_z,
     wrist_angles,
 )
+
+from hlrf_perception import handeye as he
 
 ROOT = Path(__file__).resolve().parents[1]
 P300 = wrist_angles(math.radians(10.0), 0.0, math.radians(300.0))

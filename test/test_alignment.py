@@ -51,7 +51,7 @@ def test_table_round_trips_and_names_what_it_lacks():
 def test_error_curve_measures_the_normal_error_of_a_known_estimator():
     """A fake estimator whose normal is off by exactly 0.1 deg: the curve must say 0.1 deg,
     sd 0."""
-    from hlrf_perception.geometry import PlaneModel, rot_x
+    from hlrf_geometry.geometry import PlaneModel, rot_x
 
     def sweep_fn(tilt, step_deg, seed):
         return PlaneModel.paper(tilt), SimpleNamespace(tilt=tilt)

@@ -313,7 +313,7 @@ def test_the_papers_fig_7_configuration_converges_in_two_measurements(procs, ros
         [
             sys.executable,
             "-m",
-            "hlrf_alignment.calibrate",
+            "hlrf_bringup.calibrate",
             "--geometry",
             "prototype",
             "--metric",

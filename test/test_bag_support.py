@@ -110,7 +110,7 @@ def recording_messages(rec, sim_, t0_s: float, velocities: bool = True, truth_ev
             ("/joint_states", st + LATENCY_NS, joint_cdr(ts, st, pi, vi if velocities else None))
         )
     plate = sim_.plate
-    from hlrf_perception.geometry import plane_angle
+    from hlrf_geometry.geometry import plane_angle
 
     t_end = max(x[1] for x in out)
     k = ns(rec.t_start) - NS // 2

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from hlrf_geometry.geometry import angle_between_normals, plane_angle, scans_to_sweep
 
 from hlrf_driver import scip
 from hlrf_driver.urg import scan_geometry
@@ -29,7 +30,6 @@ from hlrf_perception.continuous import (
     normal_azimuth,
 )
 from hlrf_perception.estimators import fit_plane
-from hlrf_perception.geometry import angle_between_normals, plane_angle, scans_to_sweep
 from hlrf_perception.sweep import SweepAssembler, SweepError, central_beams
 from hlrf_sim.recording import record_motion, record_stops
 from hlrf_sim.scip_emulator import UBG_PP
@@ -524,7 +524,7 @@ def test_per_beam_wrist_angles_place_each_beam_as_its_own_one_beam_scan():
 
 
 def test_per_beam_wrist_angles_of_the_wrong_shape_are_refused():
-    from hlrf_perception.geometry import GeometryError, beam_rays
+    from hlrf_geometry.geometry import GeometryError, beam_rays
 
     with pytest.raises(GeometryError, match="per-beam wrist angles"):
         scans_to_sweep(np.ones((3, 4)), np.zeros(4), np.zeros((3, 5)))

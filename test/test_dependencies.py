@@ -106,3 +106,22 @@ def test_the_mapping_knows_every_third_party_module():
     for pkg in PACKAGES:
         unknown |= {m for m in imported(pkg) if m not in ros_like and m not in ROSDEP}
     assert not unknown, f"add rosdep keys for {sorted(unknown)} to ROSDEP"
+
+
+# Who may import whom (DESIGN.md): the frames live in hlrf_geometry, which the sim and perception
+# both import, so the stand-in for the hardware never imports the perception it is there to
+# test, and the geometry imports neither.
+FORBIDDEN = {
+    "hlrf_sim": {"hlrf_perception", "hlrf_alignment", "hlrf_bag", "hlrf_bringup"},
+    "hlrf_geometry": {"hlrf_perception", "hlrf_sim", "hlrf_alignment", "hlrf_driver", "rclpy"},
+    "hlrf_perception": {"hlrf_sim", "hlrf_alignment", "hlrf_bag", "hlrf_bringup"},
+    # the alignment runs on the real cell: the θref Monte Carlo (the sim's) is hlrf_bringup's
+    "hlrf_alignment": {"hlrf_sim", "hlrf_bag", "hlrf_bringup"},
+}
+
+
+@pytest.mark.parametrize("pkg", sorted(FORBIDDEN))
+def test_layering(pkg):
+    wrong = imported(SRC / pkg) & FORBIDDEN[pkg]
+    assert not wrong, f"{pkg} imports {sorted(wrong)}"
+    assert not declared(SRC / pkg) & FORBIDDEN[pkg], f"{pkg}/package.xml declares a forbidden one"

@@ -20,9 +20,7 @@ import threading
 
 import numpy as np
 import pytest
-
-from graph_helpers import Detect, R, normal_of
-from hlrf_perception.geometry import (
+from hlrf_geometry.geometry import (
     UBG_ANGLE_INCREMENT,
     Mounting,
     PlaneModel,
@@ -30,6 +28,8 @@ from hlrf_perception.geometry import (
     beam_rays,
     ray_plane_ranges,
 )
+
+from graph_helpers import Detect, R, normal_of
 
 pytestmark = pytest.mark.graph
 

@@ -8,18 +8,7 @@ import math
 
 import numpy as np
 import pytest
-
-from hlrf_perception.estimators import (
-    METHODS,
-    NEEDS_BEAMS,
-    ROBUST,
-    BeamsRequiredError,
-    UnknownMethodError,
-    describe,
-    fit_plane,
-    ransac_iterations,
-)
-from hlrf_perception.geometry import (
+from hlrf_geometry.geometry import (
     CoincidentPointsError,
     CollinearPointsError,
     InsufficientPointsError,
@@ -34,6 +23,17 @@ from hlrf_perception.geometry import (
     ray_plane_ranges,
     scans_to_sweep,
     wrist_angles,
+)
+
+from hlrf_perception.estimators import (
+    METHODS,
+    NEEDS_BEAMS,
+    ROBUST,
+    BeamsRequiredError,
+    UnknownMethodError,
+    describe,
+    fit_plane,
+    ransac_iterations,
 )
 
 ALL = sorted(METHODS)
@@ -357,7 +357,7 @@ def test_range_methods_need_a_sweep(method):
 
 
 def test_errors_are_value_errors_with_the_geometry_base():
-    from hlrf_perception.geometry import GeometryError
+    from hlrf_geometry.geometry import GeometryError
 
     assert issubclass(BeamsRequiredError, GeometryError)
     assert issubclass(UnknownMethodError, ValueError)

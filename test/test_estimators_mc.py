@@ -19,9 +19,7 @@ import math
 
 import numpy as np
 import pytest
-
-from hlrf_perception.estimators import fit_plane
-from hlrf_perception.geometry import (
+from hlrf_geometry.geometry import (
     Mounting,
     PlaneModel,
     beam_angles,
@@ -32,6 +30,8 @@ from hlrf_perception.geometry import (
     scans_to_sweep,
     wrist_angles,
 )
+
+from hlrf_perception.estimators import fit_plane
 
 TRIALS = 200
 HALF_WIDTH = 0.010  # uniform +-10 mm (Table 1)

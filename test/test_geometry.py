@@ -5,10 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
-
-from hlrf_perception.geometry import (
+from hlrf_geometry.geometry import (
     GeometryError,
     Mounting,
     PlaneModel,
@@ -23,6 +20,8 @@ from hlrf_perception.geometry import (
     to_base,
     wrist_angles,
 )
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 
 def reference_point(r, a, psi, mounting):

@@ -6,10 +6,7 @@ import math
 
 import numpy as np
 import pytest
-
-from hlrf_perception import handeye as he
-from hlrf_perception.fit_common import tangent_basis
-from hlrf_perception.geometry import (
+from hlrf_geometry.geometry import (
     UBG_ANGLE_INCREMENT,
     GeometryError,
     Mounting,
@@ -20,6 +17,9 @@ from hlrf_perception.geometry import (
     rpy_matrix,
     wrist_angles,
 )
+
+from hlrf_perception import handeye as he
+from hlrf_perception.fit_common import tangent_basis
 from hlrf_perception.handeye import common as he_common
 from hlrf_perception.handeye import solver as he_solver
 from hlrf_sim.handeye_sim import plate_in_wrist, sweeps_at_poses

@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 import pytest
+from hlrf_geometry.geometry import angle_between_normals, plane_angle, tilt_from_z
 
 from hlrf_perception.fit_common import ls_normal_covariance
-from hlrf_perception.geometry import angle_between_normals, plane_angle, tilt_from_z
 
 
 @pytest.mark.parametrize("tiny", [1e-15, 1e-12, 1e-9, 1e-6])

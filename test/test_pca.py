@@ -4,8 +4,7 @@ import math
 
 import numpy as np
 import pytest
-
-from hlrf_perception.geometry import (
+from hlrf_geometry.geometry import (
     CoincidentPointsError,
     CollinearPointsError,
     GeometryError,
@@ -21,6 +20,7 @@ from hlrf_perception.geometry import (
     scans_to_sweep,
     wrist_angles,
 )
+
 from hlrf_perception.plane_fit import pca_fit, sym3_eigh
 
 MOUNTINGS = {

@@ -72,7 +72,7 @@ def test_detect_a_10_degree_plate_with_30_degree_steps(procs, ros):
     # The cloud lies on the reported plane, to within the ±10 mm range noise.
     assert np.abs(pts @ normal_of(plane) - plane.offset).max() < 0.012
     # The pose: at the plane's point, its z axis along the normal.
-    from hlrf_perception.geometry import quaternion_matrix
+    from hlrf_geometry.geometry import quaternion_matrix
 
     pose = published["pose"][-1].pose
     q = [pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w]

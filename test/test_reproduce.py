@@ -14,10 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from hlrf_alignment.calibration import tilt_errors
-from hlrf_perception.estimators import fit_plane, fit_planes_batch
-from hlrf_perception.geometry import (
+from hlrf_geometry.geometry import (
     Mounting,
     PlaneModel,
     angle_between_normals,
@@ -27,6 +24,9 @@ from hlrf_perception.geometry import (
     scans_to_sweep,
     wrist_angles,
 )
+
+from hlrf_alignment.calibration import tilt_errors
+from hlrf_perception.estimators import fit_plane, fit_planes_batch
 from hlrf_perception.plane_fit import pca_fit_batch
 from hlrf_perception.range_fit import plane_crlb, range_ml_batch
 from hlrf_sim.noise import GaussianNoise, IncidenceModel, UniformNoise
@@ -52,7 +52,7 @@ def test_incidence_noise_scales_with_one_over_cos_and_bias_follows_its_law():
     lrf = LrfModel(plate, noise=GaussianNoise(sigma), incidence=IncidenceModel(1.0, bias), seed=3)
     rd = lrf.measure(paper_beam_angles(), np.radians([0.0, 90.0]), trials=4000, mm=False)
     err = rd.ranges - rd.true_ranges  # (T, m, k)
-    from hlrf_perception.geometry import beam_rays
+    from hlrf_geometry.geometry import beam_rays
 
     _, u = beam_rays(paper_beam_angles(), np.radians([0.0, 90.0]), lrf.mounting)
     cos = np.abs(u @ plate.normal)  # (m, k): 0.58 .. 0.97 at θp = 35° (γ 14° .. 55°)
@@ -86,7 +86,7 @@ def test_mixed_pixels_only_near_the_edge_and_between_plate_and_background():
     psi = np.radians(np.arange(0, 360, 15.0))
     lrf = LrfModel(plate, Mounting.with_offset(0.0687), mixed_pixels=MixedPixels(div, back))
     rd = lrf.measure(A40, psi)
-    from hlrf_perception.geometry import beam_rays, ray_plane_ranges
+    from hlrf_geometry.geometry import beam_rays, ray_plane_ranges
 
     o, u = beam_rays(A40, psi, lrf.mounting)
     rp = ray_plane_ranges(o, u, plate.plane)  # infinite plane
@@ -166,7 +166,7 @@ def test_batched_pca_and_range_ml_equal_the_per_sweep_fits(masked):
     ranges = np.where(valid, b.ranges, np.nan)
     n, c, _, _ = pca_fit_batch(b.origins, b.directions, ranges)
     nm, cm = range_ml_batch(b.origins, b.directions, ranges)
-    from hlrf_perception.geometry import Sweep
+    from hlrf_geometry.geometry import Sweep
 
     for t in range(b.trials):
         k = valid[t]
@@ -206,7 +206,7 @@ def test_fit_planes_batch_loops_the_other_methods_and_can_record_failures():
 
 def test_three_metrics_on_known_rotations():
     n0 = PlaneModel.paper(R(20.0)).normal
-    from hlrf_perception.geometry import rot_x, rot_y
+    from hlrf_geometry.geometry import rot_x, rot_y
 
     across = rot_y(R(0.3)) @ n0  # turned across the tilt plane
     within = rot_x(R(0.3)) @ n0  # turned in the tilt plane (θp 20 -> 20.3)
@@ -402,8 +402,8 @@ def test_reproduce_quick_writes_the_results_in_the_issue_schema(tmp_path):
 def test_calibrate_writes_a_table_that_names_its_metric_and_model(tmp_path):
     import yaml
 
-    from hlrf_alignment.calibrate import main
     from hlrf_alignment.calibration import CalibrationTable
+    from hlrf_bringup.calibrate import main
 
     out = tmp_path / "cal.yaml"
     main(["--steps", "30", "--tilts", "0:30:10", "--trials", "60", "--out", str(out)])

@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from hlrf_geometry.geometry import PlaneModel, beam_rays, ray_plane_ranges
 
 from hlrf_perception import pipeline
 from hlrf_perception.detector_config import DetectorConfig
-from hlrf_perception.geometry import PlaneModel, beam_rays, ray_plane_ranges
 from hlrf_perception.inputs import ScanData
 
 INC = 2 * math.pi / 1024
@@ -24,7 +24,7 @@ def scan_at(psi, noise=0.005, keep=None, second=None):
     """A scan of PLATE from wrist angle psi (uniform noise of ``noise`` m); ``keep``: only the
     first ``keep`` beams of the fan give a range; ``second``: another plane for the fan's
     right half (a second surface)."""
-    from hlrf_perception.geometry import Mounting
+    from hlrf_geometry.geometry import Mounting
 
     beams = A0 + INC * np.arange(N)
     o, u = beam_rays(beams, [psi], Mounting())

@@ -19,7 +19,7 @@ ARES, AMIN, AMAX, AFRT, DMIN, DMAX, SCAN_RPM = 1024, 44, 725, 384, 20, 5600, 240
 
 def expected_ranges(tilt_deg: float, distance: float, steps) -> np.ndarray:
     """The exact (unrounded) ray-plane distances the emulator's plate source is built from."""
-    from hlrf_perception.geometry import Mounting, PlaneModel, beam_rays, ray_plane_ranges
+    from hlrf_geometry.geometry import Mounting, PlaneModel, beam_rays, ray_plane_ranges
 
     a = 2 * np.pi * (np.asarray(steps) - AFRT) / ARES
     o, u = beam_rays(a, [0.0], Mounting())

@@ -16,9 +16,10 @@ EXPECTED = {
     "hlrf_interfaces": [],
     "hlrf_driver": ["wrist_node", "urg_node"],
     "hlrf_perception": ["plane_detector"],
-    "hlrf_alignment": ["alignment_server", "calibrate"],
+    "hlrf_alignment": ["alignment_server", "calibrate_mounting"],
     "hlrf_sim": ["sim_node"],
-    "hlrf_bringup": ["bringup", "demo"],
+    "hlrf_bringup": ["bringup", "demo", "calibrate"],
+    "hlrf_geometry": [],
 }
 
 

@@ -9,6 +9,7 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>hlrf_common</exec_depend>
+  <exec_depend>hlrf_geometry</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>hlrf_interfaces</exec_depend>
   <exec_depend>hlrf_perception</exec_depend>
@@ -16,7 +17,6 @@
 
   <exec_depend>action_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
-  <exec_depend>hlrf_sim</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <export>

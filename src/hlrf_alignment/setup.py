@@ -8,7 +8,6 @@ PACKAGE = "hlrf_alignment"
 # finds them.
 CONSOLE_SCRIPTS = [
     "alignment_server = hlrf_alignment.alignment_server:main",
-    "calibrate = hlrf_alignment.calibrate:main",
     "calibrate_mounting = hlrf_alignment.calibrate_mounting:main",
 ]
 

@@ -9,6 +9,7 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>hlrf_common</exec_depend>
+  <exec_depend>hlrf_geometry</exec_depend>
   <exec_depend>hlrf_perception</exec_depend>
   <exec_depend>hlrf_interfaces</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>

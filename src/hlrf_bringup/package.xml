@@ -15,7 +15,9 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>hlrf_bag</exec_depend>
   <exec_depend>hlrf_common</exec_depend>
+  <exec_depend>hlrf_geometry</exec_depend>
   <exec_depend>hlrf_interfaces</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>

@@ -9,6 +9,7 @@ PACKAGE = "hlrf_bringup"
 CONSOLE_SCRIPTS = [
     "bringup = hlrf_bringup.graph:main",
     "demo = hlrf_bringup.demo:main",
+    "calibrate = hlrf_bringup.calibrate:main",
 ]
 
 setup(

@@ -78,7 +78,7 @@ class _Cell:
         raise CalibrationFailed(f"{', '.join(missing)} not available within {timeout:g} s")
 
     def current_pose(self, after_ns: int = 0, timeout: float = 5.0) -> np.ndarray:
-        from hlrf_perception.conversions import pose_matrix
+        from hlrf_geometry.conversions import pose_matrix
 
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
@@ -93,10 +93,9 @@ class _Cell:
         """The mounting plane_detector uses (latched on /plane_detector/mounting: a
         mounting_file wins over its mounting_* parameters there), as the nominal start."""
         from geometry_msgs.msg import PoseStamped
+        from hlrf_geometry.conversions import pose_matrix
+        from hlrf_geometry.geometry import GeometryError, Mounting
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-
-        from hlrf_perception.conversions import pose_matrix
-        from hlrf_perception.geometry import GeometryError, Mounting
 
         got = []
         qos = QoSProfile(
@@ -123,7 +122,7 @@ class _Cell:
             raise CalibrationFailed(f"/plane_detector/mounting: {e}") from None
 
     def move_to(self, pose: np.ndarray, timeout: float) -> np.ndarray:
-        from hlrf_perception.conversions import pose_matrix, pose_msg
+        from hlrf_geometry.conversions import pose_matrix, pose_msg
 
         t0 = time.monotonic_ns()
         # An absolute pose: asking twice moves once (idempotent).
@@ -161,8 +160,9 @@ class _Cell:
 
 def handeye_sweep(result, pose, fan: float):
     """A HandEyeSweep from a DetectPlane result with return_scans (fan: kept around the axis)."""
+    from hlrf_geometry.handeye_data import HandEyeSweep
+
     from hlrf_perception.conversions import scan_data
-    from hlrf_perception.handeye import HandEyeSweep
     from hlrf_perception.sweep import central_beams
 
     scans = [scan_data(m) for m in result.scans]

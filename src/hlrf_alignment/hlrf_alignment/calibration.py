@@ -34,7 +34,7 @@ def tilt_errors(normals, plane_normal, metric: str = "normal", tilt_axis=(1.0, 0
     METRICS (module doc). ``tilt_axis``: the axis the plate is tilted about (x_w for the paper's
     plate); ``signed`` measures the angle about it, from z_w to the normal turned away from the
     sensor, and θp the same way. The sign of a normal does not matter."""
-    from hlrf_perception.geometry import angle_between_normals, plane_angle
+    from hlrf_geometry.geometry import angle_between_normals, plane_angle
 
     m = np.atleast_2d(np.asarray(normals, dtype=float))
     n0 = np.asarray(plane_normal, dtype=float)
@@ -148,7 +148,7 @@ def error_curve(
     """Monte Carlo of ``trials`` sweeps per tilt: ``sweep_fn(tilt, step_deg, seed)`` -> (true
     plane, sweep), ``fit(sweep, method)`` -> estimate. Seeds are ``seed * 1_000_003 + trial`` so
     every tilt sees the same noise sequence (common random numbers)."""
-    from hlrf_perception.geometry import angle_between_normals
+    from hlrf_geometry.geometry import angle_between_normals
 
     tilts = np.asarray(tilts, dtype=float)
     mean, std = np.empty(len(tilts)), np.empty(len(tilts))

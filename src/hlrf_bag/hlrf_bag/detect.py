@@ -15,11 +15,12 @@ import json
 import math
 from dataclasses import dataclass, field
 
+from hlrf_geometry.geometry import GeometryError, angle_between_normals
+
 from hlrf_common.params import ConfigError
 from hlrf_perception import pipeline
 from hlrf_perception.detector_config import DetectorConfig
 from hlrf_perception.estimators import METHODS
-from hlrf_perception.geometry import GeometryError, angle_between_normals
 from hlrf_perception.inputs import NS, InputGate, scan_data, stamp_ns
 from hlrf_perception.sweep import SweepError
 

@@ -61,8 +61,9 @@ def motion_floor(stops, vmax, amax, settle, scan_period, start=0.0) -> float:
 
 
 def run_offline(args) -> int:
+    from hlrf_geometry.geometry import angle_between_normals
+
     from hlrf_perception.estimators import fit_plane
-    from hlrf_perception.geometry import angle_between_normals
     from hlrf_sim.paper import paper_sweep
 
     print(
@@ -198,10 +199,10 @@ def _sim_params(params_file) -> dict:
 
 
 def run_graph(args) -> int:
+    from hlrf_geometry.geometry import angle_between_normals
     from rclpy.action import ActionClient
 
     from hlrf_interfaces.action import DetectPlane
-    from hlrf_perception.geometry import angle_between_normals
     from hlrf_perception.sweep import plan_wrist_angles
     from hlrf_sim.sim import SimConfig
 
@@ -362,10 +363,10 @@ def _measurement_table(r) -> list[str]:
 
 def run_alignment_phase(args, client, params, log, out) -> int:
     """The Fig. 4 loop: one that converges, one that cannot (Em above θref)."""
+    from hlrf_geometry.geometry import angle_between_normals
     from rclpy.action import ActionClient
 
     from hlrf_interfaces.action import AlignPlane
-    from hlrf_perception.geometry import angle_between_normals
 
     from .graph import Graph, NodeSpec
 

@@ -54,8 +54,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from hlrf_geometry.geometry import Mounting, Sweep, scans_to_sweep
 
-from .geometry import Mounting, Sweep, scans_to_sweep
 from .sweep import SweepError, central_beams
 
 # Why a beam was dropped (SweepReport.dropped keys), in the order they are decided.

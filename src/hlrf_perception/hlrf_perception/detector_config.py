@@ -16,10 +16,11 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from hlrf_geometry.geometry import NOMINAL_MOUNTING, Mounting
+
 from hlrf_common.params import ConfigError, Param, ParamTable
 
 from .estimators import METHODS
-from .geometry import NOMINAL_MOUNTING, Mounting
 from .inputs import JointLimits, StampWindow
 from .soundness import SoundnessRules
 
@@ -31,7 +32,8 @@ def _mounting_file_problem(path: str):
     """Why a mounting_file cannot be used, or None (checked before the value is accepted)."""
     if not path:
         return None
-    from .handeye import HandEyeError, read_mounting_file
+    from hlrf_geometry.handeye_data import HandEyeError
+    from hlrf_geometry.mounting_file import read_mounting_file
 
     try:
         read_mounting_file(path)
@@ -375,7 +377,8 @@ def mounting_of(values) -> tuple[Mounting, str]:
     the file cannot be used."""
     path = values["mounting_file"]
     if path:
-        from .handeye import HandEyeError, read_mounting_file
+        from hlrf_geometry.handeye_data import HandEyeError
+        from hlrf_geometry.mounting_file import read_mounting_file
 
         try:
             return read_mounting_file(path).mounting, f"mounting_file {path}"

@@ -30,9 +30,9 @@ import inspect
 import time
 
 import numpy as np
+from hlrf_geometry.geometry import GeometryError, Sweep
 
 from .fit_common import DEFAULT_SIGMA, BeamsRequiredError, finish, split_input  # noqa: F401
-from .geometry import GeometryError, Sweep
 from .hough import hough_fit
 from .plane_fit import PlaneEstimate, beams_batch, pca_fit, pca_fit_batch
 from .range_fit import minimax_fit, range_ml_batch, range_ml_fit

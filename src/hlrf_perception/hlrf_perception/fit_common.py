@@ -10,14 +10,14 @@ import math
 import time
 
 import numpy as np
-
-from .geometry import (
+from hlrf_geometry.geometry import (
     GeometryError,
     InsufficientPointsError,
     NonFiniteInputError,
     Sweep,
     tilt_from_z,
 )
+
 from .plane_fit import PlaneEstimate, check_points, pca_fit
 
 # The paper's LRF noise: uniform in +-10 mm along each beam (Table 1), i.e.

@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from hlrf_geometry.geometry import GeometryError, Sweep
 
 from .continuous import (
     ContinuousSweepAssembler,
@@ -32,7 +33,6 @@ from .continuous import (
     stream_gap,
 )
 from .estimators import fit_plane
-from .geometry import GeometryError, Sweep
 from .soundness import SoundnessReport, check_plane
 from .sweep import SweepAssembler, SweepError
 

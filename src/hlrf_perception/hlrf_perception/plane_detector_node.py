@@ -19,6 +19,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
+from hlrf_geometry.conversions import plane_msg_in_frame, pose_msg
 from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
@@ -40,15 +41,7 @@ from hlrf_interfaces.msg import Plane
 
 from . import pipeline
 from .continuous import passive_window
-from .conversions import (
-    plane_marker,
-    plane_msg,
-    plane_msg_in_frame,
-    plane_pose,
-    pose_msg,
-    scan_msg,
-    sweep_cloud,
-)
+from .conversions import plane_marker, plane_msg, plane_pose, scan_msg, sweep_cloud
 from .detect_request import DetectDefaults, GoalError, plan_detection
 from .detector_config import TABLE, DetectorConfig
 from .detector_session import Inputs

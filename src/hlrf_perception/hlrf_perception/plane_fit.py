@@ -10,8 +10,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from .geometry import (
+from hlrf_geometry.geometry import (
     CoincidentPointsError,
     CollinearPointsError,
     InsufficientPointsError,

@@ -394,7 +394,7 @@ def plane_crlb(origins, directions, plane, sigma: float):
     normal is cov[0, 0] + cov[1, 1]; on one component along a unit tangent t it is
     [t . e1, t . e2] cov[:2, :2] [t . e1, t . e2]^T. Raises CollinearPointsError when the beams
     do not determine the plane (singular information)."""
-    from .geometry import CollinearPointsError
+    from hlrf_geometry.geometry import CollinearPointsError
 
     o = np.asarray(origins, dtype=float).reshape(-1, 3)
     u = np.asarray(directions, dtype=float).reshape(-1, 3)

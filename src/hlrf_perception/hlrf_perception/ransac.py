@@ -10,6 +10,7 @@ import math
 import time
 
 import numpy as np
+from hlrf_geometry.geometry import CollinearPointsError
 
 from .fit_common import (
     DEFAULT_SIGMA,
@@ -20,7 +21,6 @@ from .fit_common import (
     select,
     split_input,
 )
-from .geometry import CollinearPointsError
 from .plane_fit import check_points, pca_fit
 
 # The paper's RANSAC parameters (Table 5): inlier ratio, success probability, sample size.

@@ -8,8 +8,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from .geometry import GeometryError, Mounting, Sweep, scans_to_sweep
+from hlrf_geometry.geometry import GeometryError, Mounting, Sweep, scans_to_sweep
 
 
 class SweepError(GeometryError):

@@ -1,5 +1,5 @@
 """Sweeps of one plate fixed in the robot's base frame {B}, taken at several wrist poses: the data
-of the hand-eye calibration (``hlrf_perception.handeye``).
+of the hand-eye calibration (``hlrf_geometry.handeye_data``; hlrf_perception.handeye solves it).
 
 Pure numpy, no rclpy, and no geometry of its own: the plate is moved into each pose's wrist frame
 ({W} at wrist angle 0) with ``Plate.transformed`` and measured by the same ``LrfModel`` (beam
@@ -11,9 +11,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from hlrf_perception.geometry import Mounting, wrist_angles
-from hlrf_perception.handeye import HandEyeSweep, check_pose
+from hlrf_geometry.geometry import Mounting, wrist_angles
+from hlrf_geometry.handeye_data import HandEyeSweep, check_pose
 
 from .noise import NoNoise, Outliers
 from .world import LrfModel, Plate, paper_beam_angles

@@ -17,8 +17,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
-from hlrf_perception.geometry import (
+from hlrf_geometry.geometry import (
     Mounting,
     PlaneModel,
     Sweep,

@@ -13,7 +13,7 @@ client.
   section 7). It is called with the time of the scan's step 0, in the ``now`` clock of the
   server. Steps outside AMIN..AMAX (44..725) are outside the detection area and are sent as
   ``blind_code`` (19) whatever the source says. :func:`plate_scan_source` builds one from
-  :mod:`hlrf_perception.geometry` (a plate, a mounting, a wrist angle).
+  :mod:`hlrf_geometry.geometry` (a plate, a mounting, a wrist angle).
 * Commands answered: ``SCIP2.0``, ``VV``, ``PP``, ``II``, ``BM``, ``QT``, ``RS``, ``TM0/1/2``,
   ``GD``/``GS``, ``MD``/``MS``, ``SS``, ``CR``, ``HS``; anything else gets ``0D`` (undefined
   command), bad parameters get the per-command statuses of scip2.md (``01``..``07``, ``0C``/``0F``
@@ -126,14 +126,14 @@ def plate_scan_source(
     pp: Optional[dict] = None,
     miss_code: int = 0,
 ) -> Callable[[float], np.ndarray]:
-    """A scan source that sees ``plane`` (a :class:`hlrf_perception.geometry.PlaneModel` in
+    """A scan source that sees ``plane`` (a :class:`hlrf_geometry.geometry.PlaneModel` in
     {W}) from the sensor at ``mounting`` and ``wrist_angle`` (rad, or a function of time).
 
     Steps 0..768 at ``2 pi (step - AFRT) / ARES``; ranges from ``ray_plane_ranges``, rounded to
     mm; beams that miss the plate or read beyond DMAX give ``miss_code`` (0: nothing in range),
     below DMIN ``1`` (the UBG reports a weak-reflection code, not a distance).
     """
-    from hlrf_perception.geometry import Mounting, beam_rays, ray_plane_ranges
+    from hlrf_geometry.geometry import Mounting, beam_rays, ray_plane_ranges
 
     p = _params(pp or UBG_PP)
     mnt = mounting if mounting is not None else Mounting()
@@ -730,7 +730,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args(argv)
 
-    from hlrf_perception.geometry import PlaneModel
+    from hlrf_geometry.geometry import PlaneModel
+
     from hlrf_sim.pty_device import PtyDevice, write_atomic
 
     pp = dict(UBG_PP, SCAN=str(a.scan_rpm))

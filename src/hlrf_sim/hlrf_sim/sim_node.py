@@ -15,6 +15,8 @@ from dataclasses import fields
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
+from hlrf_geometry.conversions import plane_msg_in_frame, pose_matrix, pose_msg
+from hlrf_geometry.geometry import plane_angle
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, LaserScan
@@ -27,8 +29,6 @@ from hlrf_common.waits import Interrupted
 from hlrf_interfaces.action import MoveWrist
 from hlrf_interfaces.msg import Plane
 from hlrf_interfaces.srv import AlignTool, MoveTool
-from hlrf_perception.conversions import plane_msg_in_frame, pose_matrix, pose_msg
-from hlrf_perception.geometry import plane_angle
 
 from .sim import SimConfig, Simulation
 from .wrist import WristLimitError
@@ -243,7 +243,8 @@ class SimNode(HlrfNode):
         if not any(cfg["plate_normal"]):
             cfg["plate_point"], cfg["plate_normal"] = (), ()
         if p.mounting_file:
-            from hlrf_perception.handeye import HandEyeError, read_mounting_file
+            from hlrf_geometry.handeye_data import HandEyeError
+            from hlrf_geometry.mounting_file import read_mounting_file
 
             try:
                 m = read_mounting_file(p.mounting_file).mounting

@@ -1,7 +1,7 @@
 """The simulated world: a finite steel plate and a UBG-04LX-F01 on the wrist.
 
 Pure numpy, no rclpy. The geometry (beam rays in {W}, ray-plane ranges, the plane itself) is
-``hlrf_perception.geometry``; this module adds the plate's extent, the sensor's range limits,
+``hlrf_geometry.geometry``; this module adds the plate's extent, the sensor's range limits,
 noise and outliers, and the two output forms of a reading:
 
 * metres (REP 117): the range where the beam hit, ``+inf`` for no return (beam misses the plate
@@ -39,8 +39,7 @@ import threading
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from hlrf_perception.geometry import (
+from hlrf_geometry.geometry import (
     GeometryError,
     Mounting,
     PlaneModel,

@@ -81,7 +81,9 @@ reads a mounting file does not load the solver):
 * ``observe``: what a set of sweeps observes;
 * ``poses``: pose sets that observe every parameter;
 * ``solver``: :func:`calibrate_mounting`;
-* ``mounting_file``: the YAML format (:func:`read_mounting_file`, :func:`write_mounting_file`).
+* the mounting file's YAML format (:func:`read_mounting_file`, :func:`write_mounting_file`) and
+  the input data (:class:`HandEyeSweep`) are hlrf_geometry's (``mounting_file``,
+  ``handeye_data``): the sim makes them too.
 """
 
 from __future__ import annotations
@@ -114,13 +116,13 @@ _WHERE = {
     "so3_exp": "model",
     "so3_left_jacobian": "model",
     "so3_log": "model",
-    "MOUNTING_FILE_FORMAT": "mounting_file",
-    "MOUNTING_FILE_MAX_BYTES": "mounting_file",
-    "MountingCalibration": "mounting_file",
-    "mounting_from_dict": "mounting_file",
-    "mounting_to_dict": "mounting_file",
-    "read_mounting_file": "mounting_file",
-    "write_mounting_file": "mounting_file",
+    "MOUNTING_FILE_FORMAT": "hlrf_geometry.mounting_file",
+    "MOUNTING_FILE_MAX_BYTES": "hlrf_geometry.mounting_file",
+    "MountingCalibration": "hlrf_geometry.mounting_file",
+    "mounting_from_dict": "hlrf_geometry.mounting_file",
+    "mounting_to_dict": "hlrf_geometry.mounting_file",
+    "read_mounting_file": "hlrf_geometry.mounting_file",
+    "write_mounting_file": "hlrf_geometry.mounting_file",
     "Observability": "observe",
     "default_beam_angles": "observe",
     "default_wrist_angles": "observe",
@@ -142,12 +144,10 @@ __all__ = sorted(_WHERE)
 def __getattr__(name):
     if name not in _WHERE:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    if _WHERE[name] is None:  # the geometry types of the API
-        from .. import geometry
-
-        value = getattr(geometry, name)
-    else:
-        value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+    where = _WHERE[name] or "hlrf_geometry.geometry"  # None: the geometry types of the API
+    if "." not in where:
+        where = f"{__name__}.{where}"
+    value = getattr(importlib.import_module(where), name)
     globals()[name] = value
     return value
 

@@ -8,15 +8,15 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
-from ..fit_common import tangent_basis
-from ..geometry import (
+from hlrf_geometry.geometry import (
     Mounting,
     PlaneModel,
     beam_rays,
     ray_plane_ranges,
     rpy_from_matrix,
 )
+
+from ..fit_common import tangent_basis
 from .common import (
     HandEyeInputError,
     _Beams,

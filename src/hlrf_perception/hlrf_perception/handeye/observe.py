@@ -8,8 +8,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
-from ..geometry import (
+from hlrf_geometry.geometry import (
     Mounting,
     PlaneModel,
     beam_angles,
@@ -18,6 +17,7 @@ from ..geometry import (
     ray_plane_ranges,
     wrist_angles,
 )
+
 from .common import (
     DEFAULT_NOISE_SIGMA,
     DIRECTION_DESCRIPTIONS,

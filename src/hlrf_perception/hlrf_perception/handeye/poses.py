@@ -7,14 +7,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from ..geometry import (
+from hlrf_geometry.geometry import (
     PlaneModel,
     quaternion_matrix,
     quaternion_z_to,
     rot_x,
     rot_z,
 )
+
 from .common import (
     HandEyeInputError,
     check_pose,

@@ -9,14 +9,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from ..fit_common import tangent_basis
-from ..geometry import (
+from hlrf_geometry.geometry import (
     Mounting,
     PlaneModel,
     Sweep,
     scans_to_sweep,
 )
+
+from ..fit_common import tangent_basis
 from .common import (
     DEFAULT_NOISE_SIGMA,
     FINAL_TOL,

@@ -1,28 +1,23 @@
-"""The mounting file (YAML, ``hlrf_mounting/1``): what plane_detector and sim_node read.
-
-Part of :mod:`hlrf_perception.handeye` (the package docstring has the derivation)."""
+"""The mounting file (YAML, ``hlrf_mounting/1``): what calibrate_mounting writes and plane_detector
+and sim_node read (schema in docs/handeye.md)."""
 
 from __future__ import annotations
 
 import datetime as _dt
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from hlrf_common.safe_yaml import short
 
-from ..geometry import (
+from .geometry import (
     Mounting,
 )
-from .common import (
+from .handeye_data import (
     MOUNTING_PARAMETERS,
     MountingFileError,
 )
-
-if TYPE_CHECKING:
-    from .solver import HandEyeResult
 
 MOUNTING_FILE_FORMAT = "hlrf_mounting/1"
 
@@ -45,10 +40,11 @@ class MountingCalibration:
 
     @classmethod
     def from_result(
-        cls, result: HandEyeResult, source: str, date: str | None = None, allow_partial=False
+        cls, result, source: str, date: str | None = None, allow_partial=False
     ) -> "MountingCalibration":
-        """From a calibration result; raises UnobservableError unless every direction was
-        observed (or ``allow_partial``: the file then lists the directions held at nominal)."""
+        """From a calibration result (hlrf_perception.handeye.HandEyeResult); raises
+        UnobservableError unless every direction was observed (or ``allow_partial``: the file
+        then lists the directions held at nominal)."""
         if not result.observable and not allow_partial:
             result.require_observable()
         return cls(

@@ -24,9 +24,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from hlrf_alignment.calibration import (
+    METRICS,
+    CalibrationError,
+    CalibrationTable,
+    error_curve_batch,
+)
 from hlrf_sim.paper import PROTOTYPE_MODEL
-
-from .calibration import METRICS, CalibrationError, CalibrationTable, error_curve_batch
 
 # What a real LRF adds (docs/results.md, section 5: fitted to the paper's prototype).
 REAL_LRF = {
