@@ -126,6 +126,36 @@ def test_a_goal_may_lower_the_cap_but_never_raise_it(procs, ros):
     assert "max_correction" in res.result.message and "may only lower" in res.result.message
 
 
+def test_max_correction_may_be_lowered_at_run_time_never_raised(procs, ros):
+    """The issue-20 probe: a SetParameters of max_correction = 1.5 rad on /alignment_server
+    from any process on the domain was accepted and read back 1.5. A safety limit now only
+    tightens at run time; raising it needs a restart with a new parameter file."""
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import GetParameters, SetParameters
+
+    start(procs, ros)
+    set_cli = ros.node.create_client(SetParameters, "/alignment_server/set_parameters")
+    get_cli = ros.node.create_client(GetParameters, "/alignment_server/get_parameters")
+    ros.wait_for(lambda: set_cli.service_is_ready() and get_cli.service_is_ready(), 20, "params")
+
+    def set_(name, value):
+        v = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+        req = SetParameters.Request(parameters=[Parameter(name=name, value=v)])
+        return ros.call(set_cli, req).results[0]
+
+    def get(name):
+        return ros.call(get_cli, GetParameters.Request(names=[name])).values[0].double_value
+
+    before = get("max_correction")
+    r = set_("max_correction", 1.5)
+    assert not r.successful and "max_correction" in r.reason and "only be lowered" in r.reason
+    assert get("max_correction") == before
+    assert set_("max_correction", R(10.0)).successful
+    assert get("max_correction") == pytest.approx(R(10.0))
+    assert not set_("max_correction", before).successful  # not back up either
+    assert get("max_correction") == pytest.approx(R(10.0))
+
+
 def test_unsound_measurements_are_repeated_once_then_refused(procs, ros):
     from action_msgs.msg import GoalStatus
 

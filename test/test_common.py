@@ -78,6 +78,31 @@ def test_update_reports_what_changed_and_refuses_read_only_changes():
         TABLE.update(cur, {"upper": -1.0})
 
 
+def test_safety_limits_only_tighten_at_run_time():
+    """Any process on the domain can set parameters (no SROS2 here): a limit marked tighten
+    may move only the safe way at run time; its start value may be anything in range."""
+    t = ParamTable(
+        [
+            Param("cap", 0.6, "a largest rotation", lo=0.0, hi=1.5, tighten="down"),
+            Param("floor", 2, "fewest scans", lo=1, tighten="up"),
+        ]
+    )
+    assert t.validate({"cap": 1.5})["cap"] == 1.5  # at start: any value in range
+    cur = t.validate({})
+    new, changed = t.update(cur, {"cap": 0.3, "floor": 5})
+    assert changed == {"cap", "floor"} and new["cap"] == 0.3 and new["floor"] == 5
+    assert t.update(cur, {"cap": 0.6})[1] == set()  # the same value: no change, allowed
+    with pytest.raises(ConfigError, match=r"cap is a safety limit .* lowered .*0\.6 -> 1\.5"):
+        t.update(cur, {"cap": 1.5})
+    with pytest.raises(ConfigError, match="floor is a safety limit .* only be raised"):
+        t.update(cur, {"floor": 1})
+    assert "only lowered after start" in t.params["cap"].range_text()
+    with pytest.raises(TypeError):
+        Param("x", "a", "tighten a string", tighten="down")
+    with pytest.raises(TypeError):
+        Param("x", 1.0, "a wrong direction", tighten="sideways")
+
+
 def test_a_table_rejects_bad_definitions():
     with pytest.raises(TypeError):
         Param("x", [], "empty list default")

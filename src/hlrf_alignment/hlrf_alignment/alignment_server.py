@@ -65,7 +65,9 @@ TABLE = ParamTable(
             lo=1e-3,
             hi=2 * math.pi,
         ),
-        Param("max_iterations", 5, "measurements when the goal gives 0", lo=1, hi=100),
+        Param(
+            "max_iterations", 5, "measurements when the goal gives 0", lo=1, hi=100, tighten="down"
+        ),
         Param(
             "max_correction",
             MAX_CORRECTION,
@@ -73,6 +75,7 @@ TABLE = ParamTable(
             lo=0.0,
             lo_open=True,
             hi=math.pi / 2,
+            tighten="down",
         ),
         Param(
             "detect_timeout",

@@ -48,8 +48,10 @@ class Param:
     """One parameter. ``lo``/``hi`` bound numbers (and each element of a number list), closed
     unless ``lo_open``/``hi_open``; ``choices`` restricts the values (any type); ``length``
     fixes a list's length (``min_length`` bounds it); ``nonempty`` refuses an empty string;
-    ``read_only`` parameters cannot change after start; ``check(value) -> reason or None`` adds
-    a rule."""
+    ``read_only`` parameters cannot change after start; ``tighten`` ("down" or "up") makes a
+    safety limit that a run-time change may only tighten (a lower maximum, a higher minimum):
+    any process on the domain can set parameters, so widening one needs a restart with a new
+    parameter file; ``check(value) -> reason or None`` adds a rule."""
 
     name: str
     default: Any
@@ -63,6 +65,7 @@ class Param:
     min_length: int | None = None
     nonempty: bool = False
     read_only: bool = False
+    tighten: str | None = None
     allow_nonfinite: bool = False
     check: Callable[[Any], str | None] | None = None
     kind: type = field(init=False, repr=False, compare=False)
@@ -74,6 +77,10 @@ class Param:
         object.__setattr__(self, "is_list", is_list)
         if is_list:
             object.__setattr__(self, "default", list(self.default))
+        if self.tighten not in (None, "down", "up") or (
+            self.tighten and (is_list or t not in (int, float))
+        ):
+            raise TypeError(f"{self.name}: tighten is 'down' or 'up', for a number")
         problem = self.problem(self.default)
         if problem:
             raise TypeError(f"default of {self.name} is invalid: {problem}")
@@ -99,6 +106,8 @@ class Param:
             parts.append("not empty")
         if self.read_only:
             parts.append("read-only after start")
+        if self.tighten:
+            parts.append(f"only {'lowered' if self.tighten == 'down' else 'raised'} after start")
         return "; ".join(parts)
 
     # -- checking -----------------------------------------------------------------------------
@@ -215,9 +224,19 @@ class ParamTable:
         """The validated values after ``changes`` and the names whose value really changed;
         raises ConfigError (read-only parameters refuse any change of value)."""
         for name, v in changes.items():
-            if name in self.params and self.params[name].read_only:
-                if self.params[name].coerce(v) != current[name]:
+            p = self.params.get(name)
+            if p is not None and p.read_only:
+                if p.coerce(v) != current[name]:
                     raise ConfigError(f"{name} is read-only: restart the node to change it")
+            if p is not None and p.tighten:
+                new, now = p.coerce(v), current[name]
+                if (new > now) if p.tighten == "down" else (new < now):
+                    way = "lowered" if p.tighten == "down" else "raised"
+                    raise ConfigError(
+                        f"{name} is a safety limit that may only be {way} at run time "
+                        f"({now!r} -> {new!r} refused): restart the node with the new value "
+                        "in its parameter file"
+                    )
         new = self.validate({**current, **changes})
         return new, {k for k in new if new[k] != current.get(k)}
 

@@ -122,6 +122,7 @@ TABLE = ParamTable(
             "speed",
             1.0,
             "profile velocity (rad/s, > 0); a MoveWrist goal's max_velocity may only lower it",
+            tighten="down",
         ),
         Param(
             "acceleration",

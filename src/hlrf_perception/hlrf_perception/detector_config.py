@@ -93,6 +93,7 @@ TABLE = ParamTable(
             "wrist soft limit (rad): sweeps outside are refused",
             lo=-TWO_PI,
             hi=TWO_PI,
+            tighten="up",
         ),
         Param(
             "wrist_upper_limit",
@@ -100,6 +101,7 @@ TABLE = ParamTable(
             "wrist soft limit (rad)",
             lo=-TWO_PI,
             hi=TWO_PI,
+            tighten="down",
         ),
         Param(
             "velocity",
@@ -116,6 +118,7 @@ TABLE = ParamTable(
             lo=0.0,
             lo_open=True,
             hi=20.0,
+            tighten="down",
         ),
         Param(
             "passive_timeout",
@@ -253,6 +256,7 @@ TABLE = ParamTable(
             "most stops a stop_and_go goal may ask for (a smaller wrist_step is refused)",
             lo=2,
             hi=100000,
+            tighten="down",
         ),
         Param("base_frame", "base_link", "frame of /wrist_pose and /plane_base", nonempty=True),
         Param(
@@ -295,6 +299,7 @@ TABLE = ParamTable(
             lo=0.0,
             lo_open=True,
             hi=10.0,
+            tighten="down",
         ),
         Param(
             "mounting_translation",
@@ -320,9 +325,14 @@ TABLE = ParamTable(
             lo=0.0,
             lo_open=True,
             hi=1.0,
+            tighten="down",
         ),
         Param(
-            "min_scans", SoundnessRules.min_scans, "fewest scans that must contribute points", lo=2
+            "min_scans",
+            SoundnessRules.min_scans,
+            "fewest scans that must contribute points",
+            lo=2,
+            tighten="up",
         ),
         Param(
             "min_scan_points",
@@ -336,12 +346,14 @@ TABLE = ParamTable(
             "fewest usable beams, as a fraction of the beams aimed into the fan",
             lo=0.0,
             hi=1.0,
+            tighten="up",
         ),
         Param(
             "min_eigen_ratio",
             SoundnessRules.min_eigen_ratio,
             "smallest lambda2/lambda1 of a sound plane",
             lo=1.0,
+            tighten="up",
         ),
         Param(
             "min_inlier_fraction",
@@ -357,6 +369,7 @@ TABLE = ParamTable(
             "ranges never fit this well",
             lo=0.0,
             hi=1.0,
+            tighten="up",
         ),
         Param(
             "max_dropped_fraction",
@@ -365,6 +378,7 @@ TABLE = ParamTable(
             "dropped for the plane to be sound",
             lo=0.0,
             hi=1.0,
+            tighten="down",
         ),
     ],
     checks=[_limits_in_order],
