@@ -77,6 +77,22 @@ def test_detect_a_10_degree_plate_with_30_degree_steps(procs, ros):
     pose = published["pose"][-1].pose
     q = [pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w]
     np.testing.assert_allclose(quaternion_matrix(q)[:, 2], normal_of(plane), atol=1e-9)
+    # /plane and /plane_pose are latched: a subscriber that joins after the goal (a viewer,
+    # `ros2 topic echo --once /plane`) gets the last plane; a volatile one gets nothing old.
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    late = {"latched": [], "volatile": []}
+    latched = QoSProfile(
+        depth=1,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        reliability=ReliabilityPolicy.RELIABLE,
+    )
+    ros.node.create_subscription(Plane, "plane", late["latched"].append, latched)
+    ros.node.create_subscription(Plane, "plane", late["volatile"].append, 10)
+    ros.wait_for(lambda: late["latched"], 10.0, "the latched /plane")
+    assert late["latched"][-1].plane_angle == plane.plane_angle
+    time.sleep(0.5)
+    assert late["volatile"] == []
 
 
 def test_two_scan_sweep_and_another_method(procs, ros):

@@ -67,11 +67,13 @@ class PlaneDetector(HlrfNode):
     def __init__(self):
         super().__init__("plane_detector", TABLE)
         self.cfg = DetectorConfig.from_values(self.p.values)  # ConfigError: refuse to start
-        self._plane_pub = self.create_publisher(Plane, "plane", 10)
-        self._pose_pub = self.create_publisher(PoseStamped, "plane_pose", 10)
+        # The last plane latched (a viewer or `ros2 topic echo --once /plane` that joins after
+        # the goal gets it); the cloud and the marker are not: they are large or for viewers.
+        self._plane_pub = self.create_publisher(Plane, "plane", LATCHED)
+        self._pose_pub = self.create_publisher(PoseStamped, "plane_pose", LATCHED)
         self._cloud_pub = self.create_publisher(PointCloud2, "sweep_cloud", 2)
         self._marker_pub = self.create_publisher(Marker, "plane_marker", 2)
-        self._plane_base_pub = self.create_publisher(Plane, "plane_base", 10)
+        self._plane_base_pub = self.create_publisher(Plane, "plane_base", LATCHED)
         # The mounting in use (W_S T; a mounting_file wins over the parameters), latched: what
         # calibrate_mounting and a viewer read.
         self._mounting_pub = self.create_publisher(PoseStamped, "~/mounting", LATCHED)
