@@ -3,6 +3,7 @@ runs the real drivers against the emulated SCIP sensor and Dynamixel servo."""
 
 import math
 import signal
+from pathlib import Path
 
 import pytest
 
@@ -59,6 +60,17 @@ def test_serial_sim_graph_detects_through_the_real_drivers(procs, ros):
     assert res.success, res.message + b.output()
     assert res.plane.num_points == 6 * 114
     assert abs(math.degrees(res.plane.plane_angle) - 10.0) < 0.3  # serial-sim.yaml: a 10 deg plate
+    # Stopped: the drivers first (wrist_node turns the torque off while the emulated servo
+    # still answers), then the sim; the devices file is gone.
+    b.proc.send_signal(signal.SIGINT)
+    assert b.proc.wait(30) == 0, b.output()
+    out = b.output()
+    assert "could not turn torque off" not in out, out
+    for exe in ("sim_node", "urg_node", "wrist_node", "plane_detector", "alignment_server"):
+        assert f"{exe} exited with 0" in out, out
+    assert out.index("wrist_node exited") < out.index("sim_node exited"), out
+    devices = Path(out.split("(devices file ")[1].split(",")[0])
+    assert not devices.exists() and not devices.parent.exists(), devices
 
 
 def test_a_dying_node_stops_the_graph(procs, ros, tmp_path):

@@ -102,11 +102,14 @@ class Graph:
         self.env = env
         self.output = output
         self.procs: list[tuple[NodeSpec, subprocess.Popen]] = []
+        self._waves: list[list[tuple[NodeSpec, subprocess.Popen]]] = []  # one per launch()
 
     def start(self) -> None:
         self.launch(self.specs)
 
     def launch(self, specs) -> None:
+        wave = []
+        self._waves.append(wave)
         for spec in specs:
             argv = [str(executable_path(spec.package, spec.executable)), "--ros-args"]
             if self.params_file is not None:
@@ -124,6 +127,7 @@ class Graph:
                 **out,
             )
             self.procs.append((spec, proc))
+            wave.append((spec, proc))
             print(
                 f"[bringup] started {spec.package}/{spec.executable} (pid {proc.pid})",
                 file=self.log,
@@ -138,8 +142,23 @@ class Graph:
         ~2 s), then SIGTERM, then SIGKILL to those still running. True when every node exited
         on the SIGINT with code 0; False if one had to be killed or failed."""
         clean = True
+        # The last launched first: the drivers stop (and turn the servo's torque off) while the
+        # emulated devices they talk to, launched before them, still run.
+        for wave in reversed(self._waves):
+            clean = self._stop(wave, timeout) and clean
+            for s, p in wave:
+                clean = clean and p.returncode == 0
+                print(
+                    f"[bringup] {s.executable} exited with {p.returncode}",
+                    file=self.log,
+                    flush=True,
+                )
+        return clean
+
+    def _stop(self, procs, timeout: float) -> bool:
+        clean = True
         for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
-            live = [(s, p) for s, p in self.procs if p.poll() is None]
+            live = [(s, p) for s, p in procs if p.poll() is None]
             if not live:
                 break
             if sig != signal.SIGINT:
@@ -161,12 +180,6 @@ class Graph:
                     p.wait(max(0.0, deadline - time.monotonic()))
                 except subprocess.TimeoutExpired:
                     pass
-        for s, p in self.procs:
-            if p.returncode != 0:
-                clean = False
-            print(
-                f"[bringup] {s.executable} exited with {p.returncode}", file=self.log, flush=True
-            )
         return clean
 
     def __enter__(self):
@@ -260,15 +273,16 @@ def main(argv=None) -> int:
     dds.apply(environ=env)  # hlrf's Fast DDS profile for every node (docs/dds.md)
     graph = Graph(specs, params, ros_args, env=env)
     code = 0
+    scratch = None
     try:
         if args.graph == "serial-sim":
             import tempfile
 
-            paths = start_serial_sim(
-                graph, Path(tempfile.mkdtemp(prefix="hlrf-")) / "devices.json"
-            )
+            scratch = Path(tempfile.mkdtemp(prefix="hlrf-"))
+            paths = start_serial_sim(graph, scratch / "devices.json")
             print(
-                f"[bringup] emulated LRF on {paths['lrf']}, wrist servo on {paths['wrist']}",
+                f"[bringup] emulated LRF on {paths['lrf']}, wrist servo on {paths['wrist']} "
+                f"(devices file {scratch / 'devices.json'}, removed at exit)",
                 file=sys.stderr,
                 flush=True,
             )
@@ -293,6 +307,10 @@ def main(argv=None) -> int:
                 "[bringup] not every node stopped cleanly on SIGINT", file=sys.stderr, flush=True
             )
             code = code or 1
+        if scratch is not None:
+            import shutil
+
+            shutil.rmtree(scratch, ignore_errors=True)  # the devices file
     return code
 
 
