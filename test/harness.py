@@ -13,6 +13,9 @@ import sys
 import time
 from pathlib import Path
 
+from hlrf_alignment.cell import Cell
+from hlrf_bringup.graph import die_with_parent as _die_with_parent
+
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / "install"
 
@@ -23,15 +26,6 @@ def executable(package: str, name: str) -> str:
     if not os.access(path, os.X_OK):
         raise FileNotFoundError(f"{package}/{name} is not installed at {path}; run `make setup`")
     return str(path)
-
-
-def _die_with_parent():
-    """Runs in the child before exec: SIGTERM it when the test process dies, so a pytest run
-    that is killed (timeout, Ctrl-C twice) leaves no node behind on its ROS domain."""
-    import ctypes
-
-    libc = ctypes.CDLL("libc.so.6", use_errno=True)
-    libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
 
 
 class NodeProcess:
@@ -135,24 +129,14 @@ def format_param(v) -> str:
     return repr(v)
 
 
-class RosClient:
-    """An rclpy node in the test process, spun in a background thread on its own context, by
-    the same executor the nodes use (hlrf_common.client.ExecutorThread). Goals, results,
-    cancels and service calls go through send_goal / result / cancel / call, which make the
-    rclpy call in the executor thread (rclpy 7.1.6's action client races otherwise:
-    ros2/rclpy#1123)."""
+class RosClient(Cell):
+    """The test's client: the cell client (hlrf_alignment.cell.Cell, which the demo and the
+    tools use too: its own context, ExecutorThread, every rclpy call in the executor thread,
+    ros2/rclpy#1123), plus what tests need: raw goals, results, cancels and service calls on
+    clients they make themselves, and waits that fail with the children's logs."""
 
     def __init__(self, name: str = "hlrf_test_client"):
-        import rclpy
-        from rclpy.context import Context
-
-        from hlrf_common.client import ExecutorThread
-
-        self._rclpy = rclpy
-        self.context = Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node(name, context=self.context)
-        self.ec = ExecutorThread(self.node, context=self.context)
+        super().__init__(name)
         self.executor = self.ec.executor
 
     def send_goal(self, action_client, goal, feedback_callback=None, timeout: float = 20.0):
@@ -171,9 +155,6 @@ class RosClient:
 
     def in_executor(self, fn, timeout: float = 10.0):
         return self.ec.run(fn, timeout)
-
-    def node_names(self) -> set[str]:
-        return {n for n, _ns in self.node.get_node_names_and_namespaces()}
 
     def wait_for_nodes(
         self, names, timeout: float = 20.0, procs: ProcessGroup | None = None
@@ -203,9 +184,3 @@ class RosClient:
                 return
             time.sleep(0.02)
         raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-
-    def close(self) -> None:
-        self.ec.close()
-        self.node.destroy_node()
-        if self.context.ok():
-            self._rclpy.shutdown(context=self.context)

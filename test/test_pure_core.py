@@ -20,6 +20,7 @@ ROS_LAYER = {
     "detector_session",
     "sim_node",
     "alignment_server",
+    "cell",
     "demo",
     "graph",
     "record_node",

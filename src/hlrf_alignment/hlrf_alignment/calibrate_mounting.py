@@ -21,141 +21,51 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
+
+from .cell import Cell, CellError
 
 
 class CalibrationFailed(RuntimeError):
     """A step of the calibration failed; the message says which."""
 
 
-class _Cell:
-    """The graph as this tool sees it: /wrist_pose, /move_tool, /detect_plane, the mounting
-    the detector uses."""
+def move_to(cell, pose: np.ndarray, timeout: float) -> np.ndarray:
+    """/move_tool to ``pose``; the pose /wrist_pose reports from then on (what the sweep is
+    taken at)."""
+    from hlrf_geometry.conversions import pose_matrix
 
-    def __init__(self):
-        import rclpy
-        from geometry_msgs.msg import PoseStamped
-        from rclpy.action import ActionClient
+    t0 = time.monotonic_ns()
+    resp = cell.move_tool(pose, timeout)
+    if not resp.success:
+        raise CalibrationFailed(f"/move_tool refused the pose: {resp.message}")
+    reached = pose_matrix(resp.pose)
+    seen = cell.wrist_pose(after_ns=t0)
+    if np.abs(seen - reached).max() > 1e-6:
+        seen = cell.wrist_pose(after_ns=time.monotonic_ns())
+    return seen
 
-        from hlrf_common.client import ExecutorThread
-        from hlrf_interfaces.action import DetectPlane
-        from hlrf_interfaces.srv import MoveTool
 
-        self.rclpy = rclpy
-        rclpy.init()
-        self.node = rclpy.create_node("calibrate_mounting")
-        self._lock = threading.Lock()
-        self.pose = None  # (stamp_ns, PoseStamped)
-        self.node.create_subscription(PoseStamped, "wrist_pose", self._on_pose, 10)
-        self.detect = ActionClient(self.node, DetectPlane, "detect_plane")
-        self.move = self.node.create_client(MoveTool, "move_tool")
-        self.DetectPlane, self.MoveTool = DetectPlane, MoveTool
-        self.ec = ExecutorThread(self.node)
-
-    def _on_pose(self, msg):
-        with self._lock:
-            self.pose = (time.monotonic_ns(), msg)
-
-    def wait_ready(self, timeout: float):
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if self.detect.server_is_ready() and self.move.service_is_ready() and self.pose:
-                return
-            time.sleep(0.1)
-        missing = [
-            n
-            for n, ok in (
-                ("/detect_plane", self.detect.server_is_ready()),
-                ("/move_tool", self.move.service_is_ready()),
-                ("/wrist_pose", self.pose is not None),
-            )
-            if not ok
-        ]
-        raise CalibrationFailed(f"{', '.join(missing)} not available within {timeout:g} s")
-
-    def current_pose(self, after_ns: int = 0, timeout: float = 5.0) -> np.ndarray:
-        from hlrf_geometry.conversions import pose_matrix
-
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            with self._lock:
-                got = self.pose
-            if got is not None and got[0] > after_ns:
-                return pose_matrix(got[1].pose)
-            time.sleep(0.02)
-        raise CalibrationFailed(f"no new /wrist_pose within {timeout:g} s")
-
-    def detector_mounting(self, timeout: float = 5.0):
-        """The mounting plane_detector uses (latched on /plane_detector/mounting: a
-        mounting_file wins over its mounting_* parameters there), as the nominal start."""
-        from geometry_msgs.msg import PoseStamped
-        from hlrf_geometry.conversions import pose_matrix
-        from hlrf_geometry.geometry import GeometryError, Mounting
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-
-        got = []
-        qos = QoSProfile(
-            depth=1,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL,
-            reliability=ReliabilityPolicy.RELIABLE,
-        )
-        sub = self.node.create_subscription(
-            PoseStamped, "plane_detector/mounting", got.append, qos
-        )
-        try:
-            deadline = time.monotonic() + timeout
-            while not got and time.monotonic() < deadline:
-                time.sleep(0.02)
-        finally:
-            self.node.destroy_subscription(sub)
-        if not got:
-            raise CalibrationFailed(
-                f"no /plane_detector/mounting within {timeout:g} s (is plane_detector running?)"
-            )
-        try:
-            return Mounting.from_matrix(pose_matrix(got[-1].pose))
-        except (GeometryError, ValueError) as e:
-            raise CalibrationFailed(f"/plane_detector/mounting: {e}") from None
-
-    def move_to(self, pose: np.ndarray, timeout: float) -> np.ndarray:
-        from hlrf_geometry.conversions import pose_matrix, pose_msg
-
-        t0 = time.monotonic_ns()
-        # An absolute pose: asking twice moves once (idempotent).
-        resp = self.ec.call(
-            self.move, self.MoveTool.Request(pose=pose_msg(pose)), timeout, idempotent=True
-        )
-        if not resp.success:
-            raise CalibrationFailed(f"/move_tool refused the pose: {resp.message}")
-        reached = pose_matrix(resp.pose)
-        # The pose the graph reports from then on (what the sweep is taken at).
-        seen = self.current_pose(after_ns=t0)
-        if np.abs(seen - reached).max() > 1e-6:
-            seen = self.current_pose(after_ns=time.monotonic_ns())
-        return seen
-
-    def sweep(self, step: float, end: float, timeout: float):
-        g = self.DetectPlane.Goal()
-        g.wrist_step, g.wrist_start, g.wrist_end = step, 0.0, end
-        g.mode, g.return_scans = "stop_and_go", True
-        handle = self.ec.send_goal(self.detect, g)
-        if not handle.accepted:
-            raise CalibrationFailed("/detect_plane rejected the sweep (busy?)")
-        r = self.ec.get_result(handle, timeout).result
-        # An unsound plane is no reason to stop: the detector fits with the uncalibrated
-        # mounting, which is what this tool corrects; the raw scans are what it needs.
-        if not r.success and not (r.error == "unsound" and r.scans):
-            raise CalibrationFailed(f"the sweep failed: {r.message}")
-        return r
-
-    def close(self):
-        self.ec.close()
-        self.node.destroy_node()
-        self.rclpy.try_shutdown()
+def sweep(cell, step: float, end: float, timeout: float):
+    """A stop-and-go sweep with the raw scans (return_scans)."""
+    status, r, err = cell.detect(
+        wrist_step=step,
+        wrist_start=0.0,
+        wrist_end=end,
+        mode="stop_and_go",
+        return_scans=True,
+        timeout=timeout,
+    )
+    if err is not None:
+        raise CalibrationFailed(f"the sweep failed: {err}")
+    # An unsound plane is no reason to stop: the detector fits with the uncalibrated mounting,
+    # which is what this tool corrects; the raw scans are what it needs.
+    if not r.success and not (r.error == "unsound" and r.scans):
+        raise CalibrationFailed(f"the sweep failed: {r.message}")
+    return r
 
 
 def handeye_sweep(result, pose, fan: float):
@@ -240,17 +150,17 @@ def main(argv=None) -> int:
 
     cell = None
     try:
-        cell = _Cell()
-        cell.wait_ready(20.0)
-        nominal = cell.detector_mounting()
+        cell = Cell("calibrate_mounting")
+        cell.wait_ready(20.0, actions=("detect_plane",), services=("move_tool",))
+        nominal = cell.mounting()
         step, end, fan = math.radians(args.step), math.radians(args.end), math.radians(args.fan)
-        home = cell.current_pose()
+        home = cell.wrist_pose()
         print(
             f"calibrate_mounting: nominal mounting t = {list(nominal.translation)} m, rpy = "
             f"[{nominal.roll:.5f}, {nominal.pitch:.5f}, {nominal.yaw:.5f}] rad",
             flush=True,
         )
-        first = cell.sweep(step, end, args.timeout)
+        first = sweep(cell, step, end, args.timeout)
         if not first.plane_base.header.frame_id:
             raise CalibrationFailed(
                 f"no plane in base_link from the first sweep ({first.message})"
@@ -278,8 +188,8 @@ def main(argv=None) -> int:
         sweeps = []
         for i, pose in enumerate(poses, 1):
             t0 = time.monotonic()
-            seen = cell.move_to(pose, args.timeout)
-            r = cell.sweep(step, end, args.timeout)
+            seen = move_to(cell, pose, args.timeout)
+            r = sweep(cell, step, end, args.timeout)
             sweeps.append(handeye_sweep(r, seen, fan))
             note = "" if r.success else " (the detector's plane unsound with the old mounting)"
             print(
@@ -288,7 +198,7 @@ def main(argv=None) -> int:
                 f"{note}",
                 flush=True,
             )
-        cell.move_to(home, args.timeout)
+        move_to(cell, home, args.timeout)
         res = handeye.calibrate_mounting(sweeps, nominal=nominal)
         m = res.mounting
         print(f"result: {res.message}")
@@ -314,7 +224,7 @@ def main(argv=None) -> int:
             handeye.write_mounting_file(args.out, cal)
             print(f"wrote {args.out}")
         return 0
-    except CalibrationFailed as e:
+    except (CalibrationFailed, CellError) as e:
         print(f"calibrate_mounting: {e}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -20,9 +20,9 @@ import argparse
 import math
 import os
 import sys
-import threading
 import time
 
+from hlrf_alignment.cell import Cell, CellError
 from hlrf_common import dds
 
 
@@ -97,98 +97,18 @@ def run_offline(args) -> int:
     return 0
 
 
-class _Client:
-    """The cell controller's side: action clients and the /sim/plane truth, on hlrf_common's
-    executor in a background thread (every rclpy call made in that thread)."""
-
-    def __init__(self):
-        import rclpy
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-
-        from hlrf_common.client import ExecutorThread
-        from hlrf_interfaces.msg import Plane
-
-        self.rclpy = rclpy
-        rclpy.init()
-        self.node = rclpy.create_node("hlrf_demo")
-        self.truth = None
-        self._truth_lock = threading.Lock()
-        qos = QoSProfile(
-            depth=1,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL,
-            reliability=ReliabilityPolicy.RELIABLE,
-        )
-        self.node.create_subscription(Plane, "sim/plane", self._on_truth, qos)
-        self.ec = ExecutorThread(self.node)
-
-    def _on_truth(self, msg):
-        with self._truth_lock:
-            self.truth = msg
-
-    def others(
-        self,
-        names=("sim_node", "plane_detector", "alignment_server", "urg_node", "wrist_node"),
-        wait=2.0,
-    ):
-        """hlrf nodes already running on this domain (they would answer our goals too)."""
-        time.sleep(wait)  # discovery
-        return sorted({n for n, _ns in self.node.get_node_names_and_namespaces() if n in names})
-
-    def wait_sim_endpoints(self, timeout) -> bool:
-        """The sim's /move_wrist server ready and its /scan and /joint_states publishers seen."""
-        from rclpy.action import ActionClient
-
-        from hlrf_interfaces.action import MoveWrist
-
-        if getattr(self, "_move", None) is None:
-            self._move = self.ec.run(lambda: ActionClient(self.node, MoveWrist, "move_wrist"))
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if (
-                self._move.server_is_ready()
-                and self.node.count_publishers("/scan") > 0
-                and self.node.count_publishers("/joint_states") > 0
-            ):
-                return True
-            time.sleep(0.05)
-        return False
-
-    def forget_truth(self):
-        """Before a new sim starts: the last one's latched plane must not pass for its own."""
-        with self._truth_lock:
-            self.truth = None
-
-    def wait_truth(self, tilt, timeout):
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            with self._truth_lock:
-                t = self.truth
-            if t is not None and abs(t.plane_angle - tilt) < 1e-9:
-                return t
-            time.sleep(0.05)
-        return None
-
-    def goal(self, client, goal, timeout, feedback=None):
-        """Sends a goal; returns (status, result, error text or None)."""
-        from hlrf_common.client import ClientTimeout
-
+def wait_truth(cell, tilt, timeout):
+    """The new sim's latched /sim/plane at ``tilt`` (after ``cell.forget("sim/plane")``)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
         try:
-            handle = self.ec.send_goal(client, goal, feedback_callback=feedback)
-        except ClientTimeout as e:
-            return None, None, str(e)
-        if not handle.accepted:
-            return None, None, "the goal was rejected"
-        try:
-            r = self.ec.get_result(handle, timeout)
-        except ClientTimeout:
-            self.ec.run(handle.cancel_goal_async)
-            return None, None, f"no result within {timeout:.0f} s"
-        return r.status, r.result, None
-
-    def close(self):
-        self.ec.close()
-        self.node.destroy_node()
-        self.rclpy.try_shutdown()
+            t = cell.truth(timeout=max(0.05, deadline - time.monotonic()))
+        except CellError:
+            return None
+        if abs(t.plane_angle - tilt) < 1e-9:
+            return t
+        time.sleep(0.05)
+    return None
 
 
 def _sim_params(params_file) -> dict:
@@ -200,7 +120,6 @@ def _sim_params(params_file) -> dict:
 
 def run_graph(args) -> int:
     from hlrf_geometry.geometry import angle_between_normals
-    from rclpy.action import ActionClient
 
     from hlrf_interfaces.action import DetectPlane
     from hlrf_perception.sweep import plan_wrist_angles
@@ -246,7 +165,7 @@ def run_graph(args) -> int:
     client = None
     code = 0
     try:
-        client = _Client()
+        client = Cell("hlrf_demo")
         busy = client.others()
         if busy:
             print(
@@ -257,9 +176,10 @@ def run_graph(args) -> int:
             )
             return 1
         detector.start()
-        det = ActionClient(client.node, DetectPlane, "detect_plane")
-        if not det.wait_for_server(timeout_sec=30.0):
-            print("demo: /detect_plane did not come up within 30 s", file=sys.stderr)
+        try:
+            client.wait_ready(30.0, actions=("detect_plane",))
+        except CellError as e:
+            print(f"demo: {e}", file=sys.stderr)
             return 1
         print(_table_header(), flush=True)
         worst, ratios = 0.0, []
@@ -281,9 +201,9 @@ def run_graph(args) -> int:
                 log=log,
                 output=out,
             )
-            client.forget_truth()
+            client.forget("sim/plane")
             with sim:
-                truth = client.wait_truth(tilt, 30.0)
+                truth = wait_truth(client, tilt, 30.0)
                 if truth is None:
                     print(
                         f"demo: sim_node did not publish /sim/plane for θp = {tilt_deg:g}°",
@@ -293,14 +213,18 @@ def run_graph(args) -> int:
                     break
                 # A cell controller starts a sweep once the graph is up: the new sim's
                 # /move_wrist and /scan discovered, so DDS discovery is not timed as sweep.
-                if not client.wait_sim_endpoints(30.0):
-                    print("demo: sim_node's /move_wrist or /scan did not appear", file=sys.stderr)
+                try:
+                    client.wait_ready(
+                        30.0, actions=("move_wrist",), topics=("/scan", "/joint_states")
+                    )
+                except CellError as e:
+                    print(f"demo: sim_node: {e}", file=sys.stderr)
                     code = 1
                     break
                 goal = DetectPlane.Goal()
                 goal.wrist_step, goal.wrist_start, goal.wrist_end = step, 0.0, end
                 t0 = time.monotonic()
-                status, res, err = client.goal(det, goal, timeout=300.0)
+                status, res, err = client.detect(goal, timeout=300.0)
                 elapsed = time.monotonic() - t0
             if err or not res.success:
                 print(f"demo: θp = {tilt_deg:g}°: {err or res.message}", file=sys.stderr)
@@ -364,7 +288,6 @@ def _measurement_table(r) -> list[str]:
 def run_alignment_phase(args, client, params, log, out) -> int:
     """The Fig. 4 loop: one that converges, one that cannot (Em above θref)."""
     from hlrf_geometry.geometry import angle_between_normals
-    from rclpy.action import ActionClient
 
     from hlrf_interfaces.action import AlignPlane
 
@@ -394,21 +317,23 @@ def run_alignment_phase(args, client, params, log, out) -> int:
             "-p",
             f"noise:={'uniform' if args.noise > 0 else 'none'}",
         ]
-        aligner = ActionClient(client.node, AlignPlane, "align_plane")
-        client.forget_truth()
+        client.forget("sim/plane")
         with Graph(nodes, params, ros_args, log=log, output=out):
-            if client.wait_truth(tilt, 30.0) is None or not aligner.wait_for_server(30.0):
-                print("demo: sim_node or alignment_server did not come up", file=sys.stderr)
+            try:
+                if wait_truth(client, tilt, 30.0) is None:
+                    raise CellError("/sim/plane not published within 30 s")
+                client.wait_ready(30.0, actions=("align_plane",))
+            except CellError as e:
+                print(f"demo: sim_node or alignment_server did not come up: {e}", file=sys.stderr)
                 return 1
             goal = AlignPlane.Goal()
             goal.reference_angle, goal.max_iterations = math.radians(ref_deg), 5
             goal.method, goal.wrist_step = args.method, math.radians(30.0)
             t0 = time.monotonic()
-            status, r, err = client.goal(aligner, goal, timeout=300.0)
+            status, r, err = client.align(goal, timeout=300.0)
             elapsed = time.monotonic() - t0
             time.sleep(0.6)  # the latched truth after the last alignment
-            truth = client.truth
-        aligner.destroy()
+            truth = client.truth(timeout=1.0)
         if err:
             print(f"  FAILED: {err}")
             return 1
@@ -439,7 +364,6 @@ def run_bag(args) -> int:
     parameter file (the detector's configuration has one owner, detector_config)."""
     import subprocess
 
-    from rclpy.action import ActionClient
     from rosgraph_msgs.msg import Clock
 
     from hlrf_bag.bag import Bag
@@ -447,7 +371,7 @@ def run_bag(args) -> int:
     from hlrf_bag.errors import BagError
     from hlrf_interfaces.action import DetectPlane
 
-    from .graph import Graph, NodeSpec, _die_with_parent, default_params, executable_path
+    from .graph import Graph, NodeSpec, default_params, die_with_parent, executable_path
 
     params = args.params or default_params("demo")
     try:
@@ -483,7 +407,7 @@ def run_bag(args) -> int:
     )
     client = player = None
     try:
-        client = _Client()
+        client = Cell("hlrf_demo")
         busy = client.others()
         if busy:
             print(f"demo: {', '.join(busy)} already running on this domain", file=sys.stderr)
@@ -491,9 +415,10 @@ def run_bag(args) -> int:
         clock = []
         client.ec.run(lambda: client.node.create_subscription(Clock, "/clock", clock.append, 10))
         detector.start()
-        det = ActionClient(client.node, DetectPlane, "detect_plane")
-        if not det.wait_for_server(timeout_sec=30.0):
-            print("demo: /detect_plane did not come up within 30 s", file=sys.stderr)
+        try:
+            client.wait_ready(30.0, actions=("detect_plane",))
+        except CellError as e:
+            print(f"demo: {e}", file=sys.stderr)
             return 1
         player = subprocess.Popen(
             [
@@ -509,7 +434,7 @@ def run_bag(args) -> int:
             stdout=out,
             stderr=out,
             start_new_session=True,
-            preexec_fn=_die_with_parent,
+            preexec_fn=die_with_parent,
         )
         deadline = time.monotonic() + 20.0
         while not clock and time.monotonic() < deadline:
@@ -521,7 +446,7 @@ def run_bag(args) -> int:
         goal = DetectPlane.Goal()
         goal.mode, goal.timeout, goal.method = "passive", 120.0, args.method
         goal.wrist_start, goal.wrist_end = row.wrist_start, row.wrist_end
-        status, res, err = client.goal(det, goal, timeout=180.0)
+        status, res, err = client.detect(goal, timeout=180.0)
         if err or not res.success:
             print(f"demo: the replay failed: {err or res.message}", file=sys.stderr)
             return 1

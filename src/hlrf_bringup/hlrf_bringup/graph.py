@@ -73,7 +73,7 @@ def executable_path(package: str, exe: str) -> Path:
     return path
 
 
-def _die_with_parent():
+def die_with_parent():
     """In the child before exec: SIGTERM it if bringup itself dies (even by SIGKILL), so no
     node outlives the graph that started it."""
     import ctypes
@@ -123,7 +123,7 @@ class Graph:
                 start_new_session=True,
                 env=self.env,
                 stdin=subprocess.DEVNULL,
-                preexec_fn=_die_with_parent,
+                preexec_fn=die_with_parent,
                 **out,
             )
             self.procs.append((spec, proc))

@@ -1,0 +1,224 @@
+"""Cell: the graph as a cell program sees it, in the style of nav2's BasicNavigator.
+
+One client for everything that drives the graph from plain code: the demo, calibrate_mounting,
+the sample-bag script and the test harness. An rclpy node on a context of its own, spun by
+hlrf_common's ExecutorThread, so every rclpy call runs in the executor thread
+(ros2/rclpy#1123) and every request waits for its server to be matched (docs/dds.md).
+
+    cell = Cell("my_cell_program")
+    cell.wait_ready(10.0, actions=("detect_plane", "align_plane"))
+    status, result, error = cell.detect(wrist_step=math.radians(30.0))
+    status, result, error = cell.align(reference_angle=math.radians(5.0))
+    cell.close()
+
+A goal's answer is ``(status, result, error)``: ``error`` is None when the server answered (the
+result then says whether it succeeded) and a sentence when it did not (rejected, no result in
+time: the goal is then cancelled).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+
+HLRF_NODES = ("sim_node", "plane_detector", "alignment_server", "urg_node", "wrist_node")
+
+
+class CellError(RuntimeError):
+    """The graph did not answer as needed; the message says what was missing."""
+
+
+def latched_qos():
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(
+        depth=1,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        reliability=ReliabilityPolicy.RELIABLE,
+    )
+
+
+class Cell:
+    def __init__(self, name: str = "hlrf_cell"):
+        import rclpy
+        from rclpy.context import Context
+
+        from hlrf_common.client import ExecutorThread
+
+        self._rclpy = rclpy
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.ec = ExecutorThread(self.node, context=self.context)
+        self._lock = threading.Lock()
+        self._actions: dict = {}
+        self._services: dict = {}
+        self._latest: dict = {}  # topic -> (monotonic ns received, message)
+        self._subs: dict = {}
+
+    # -- the graph ------------------------------------------------------------------------
+
+    def node_names(self) -> set[str]:
+        return {n for n, _ns in self.node.get_node_names_and_namespaces()}
+
+    def others(self, names=HLRF_NODES, wait: float = 2.0) -> list[str]:
+        """hlrf nodes already running on this domain (they would answer our goals too)."""
+        time.sleep(wait)  # discovery
+        return sorted(self.node_names() & set(names))
+
+    def action(self, action_type, name: str):
+        """The ActionClient of ``name`` (made once, in the executor thread)."""
+        if name not in self._actions:
+            from rclpy.action import ActionClient
+
+            self._actions[name] = self.ec.run(lambda: ActionClient(self.node, action_type, name))
+        return self._actions[name]
+
+    def service(self, srv_type, name: str):
+        if name not in self._services:
+            self._services[name] = self.ec.run(lambda: self.node.create_client(srv_type, name))
+        return self._services[name]
+
+    def wait_ready(self, timeout: float, actions=(), services=(), topics=()) -> None:
+        """Until every named action and service server is matched and every topic has a
+        publisher (names relative to the node's namespace); CellError naming what is missing."""
+        from hlrf_interfaces.action import AlignPlane, DetectPlane, MoveWrist
+        from hlrf_interfaces.srv import AlignTool, MoveTool
+
+        action_types = {"detect_plane": DetectPlane, "align_plane": AlignPlane}
+        action_types["move_wrist"] = MoveWrist
+        service_types = {"move_tool": MoveTool, "align_tool": AlignTool}
+        clients = [(f"/{a}", self.action(action_types[a], a).server_is_ready) for a in actions]
+        clients += [
+            (f"/{s}", self.service(service_types[s], s).service_is_ready) for s in services
+        ]
+
+        def missing():
+            out = [n for n, ready in clients if not self.ec.run(ready)]
+            out += [f"{t} (no publisher)" for t in topics if self.node.count_publishers(t) == 0]
+            return out
+
+        deadline = time.monotonic() + timeout
+        while (gone := missing()) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        if gone:
+            raise CellError(f"{', '.join(gone)} not available within {timeout:g} s")
+
+    # -- goals ------------------------------------------------------------------------------
+
+    def goal(self, action_type, name: str, goal, timeout: float, feedback=None):
+        """Sends ``goal`` to ``/name``; (status, result, error text or None)."""
+        from hlrf_common.client import ClientTimeout
+
+        client = self.action(action_type, name)
+        try:
+            handle = self.ec.send_goal(client, goal, feedback_callback=feedback)
+        except ClientTimeout as e:
+            return None, None, str(e)
+        if not handle.accepted:
+            return None, None, f"/{name} rejected the goal"
+        try:
+            r = self.ec.get_result(handle, timeout)
+        except ClientTimeout:
+            self.ec.run(handle.cancel_goal_async)
+            return None, None, f"no result from /{name} within {timeout:g} s (cancelled)"
+        return r.status, r.result, None
+
+    def detect(self, goal=None, timeout: float = 300.0, feedback=None, **fields):
+        """A DetectPlane goal (``goal``, or one made from ``fields``) to /detect_plane."""
+        from hlrf_interfaces.action import DetectPlane
+
+        g = goal if goal is not None else _make(DetectPlane.Goal(), fields)
+        return self.goal(DetectPlane, "detect_plane", g, timeout, feedback)
+
+    def align(self, goal=None, timeout: float = 600.0, feedback=None, **fields):
+        """An AlignPlane goal (``goal``, or one made from ``fields``) to /align_plane."""
+        from hlrf_interfaces.action import AlignPlane
+
+        g = goal if goal is not None else _make(AlignPlane.Goal(), fields)
+        return self.goal(AlignPlane, "align_plane", g, timeout, feedback)
+
+    def move_tool(self, pose, timeout: float = 30.0):
+        """/move_tool to the 4x4 pose B_W T (absolute, so a resend is safe); the response."""
+        from hlrf_geometry.conversions import pose_msg
+
+        from hlrf_interfaces.srv import MoveTool
+
+        cli = self.service(MoveTool, "move_tool")
+        req = MoveTool.Request(pose=pose_msg(np.asarray(pose, dtype=float)))
+        return self.ec.call(cli, req, timeout, idempotent=True)
+
+    # -- state --------------------------------------------------------------------------------
+
+    def _watch(self, msg_type, topic: str, qos=10) -> None:
+        if topic in self._subs:
+            return
+
+        def keep(msg):
+            with self._lock:
+                self._latest[topic] = (time.monotonic_ns(), msg)
+
+        self._subs[topic] = self.ec.run(
+            lambda: self.node.create_subscription(msg_type, topic, keep, qos)
+        )
+
+    def latest(self, msg_type, topic: str, after_ns: int = 0, timeout: float = 5.0, qos=10):
+        """The newest message on ``topic`` received after ``after_ns`` (monotonic ns; the
+        subscription is made on the first call and kept), or CellError."""
+        self._watch(msg_type, topic, qos)
+        deadline = time.monotonic() + timeout
+        while True:
+            with self._lock:
+                got = self._latest.get(topic)
+            if got is not None and got[0] > after_ns:
+                return got[1]
+            if time.monotonic() >= deadline:
+                raise CellError(f"no {'new ' if after_ns else ''}{topic} within {timeout:g} s")
+            time.sleep(0.02)
+
+    def forget(self, topic: str) -> None:
+        """Drop the last message of ``topic`` (e.g. a latched truth from a sim that is gone)."""
+        with self._lock:
+            self._latest.pop(topic, None)
+
+    def wrist_pose(self, after_ns: int = 0, timeout: float = 5.0) -> np.ndarray:
+        """The wrist pose B_W T (4x4) from /wrist_pose."""
+        from geometry_msgs.msg import PoseStamped
+        from hlrf_geometry.conversions import pose_matrix
+
+        return pose_matrix(self.latest(PoseStamped, "wrist_pose", after_ns, timeout).pose)
+
+    def mounting(self, timeout: float = 5.0):
+        """The mounting plane_detector uses (latched on /plane_detector/mounting; a
+        mounting_file wins over its parameters there): a Mounting."""
+        from geometry_msgs.msg import PoseStamped
+        from hlrf_geometry.conversions import pose_matrix
+        from hlrf_geometry.geometry import GeometryError, Mounting
+
+        msg = self.latest(PoseStamped, "plane_detector/mounting", 0, timeout, latched_qos())
+        try:
+            return Mounting.from_matrix(pose_matrix(msg.pose))
+        except (GeometryError, ValueError) as e:
+            raise CellError(f"/plane_detector/mounting: {e}") from None
+
+    def truth(self, after_ns: int = 0, timeout: float = 5.0):
+        """The sim's true plane (latched /sim/plane; a sim's, never a real cell's)."""
+        from hlrf_interfaces.msg import Plane
+
+        return self.latest(Plane, "sim/plane", after_ns, timeout, latched_qos())
+
+    def close(self) -> None:
+        self.ec.close()
+        self.node.destroy_node()
+        if self.context.ok():
+            self._rclpy.shutdown(context=self.context)
+
+
+def _make(goal, fields: dict):
+    for k, v in fields.items():
+        if not hasattr(goal, k):
+            raise TypeError(f"{type(goal).__name__} has no field {k!r}")
+        setattr(goal, k, v)
+    return goal
