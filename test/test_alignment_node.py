@@ -10,7 +10,15 @@ from pathlib import Path
 import pytest
 import yaml
 
-from graph_helpers import MEAN_ERR_30DEG_300, SIM_FAST, R, bound, error_deg, true_plane
+from graph_helpers import (
+    MEAN_ERR_10DEG_FULL,
+    MEAN_ERR_30DEG_300,
+    SIM_FAST,
+    R,
+    bound,
+    error_deg,
+    true_plane,
+)
 
 pytestmark = pytest.mark.graph
 
@@ -179,6 +187,57 @@ def test_a_manipulator_whose_error_exceeds_theta_ref_is_seen_not_to_converge(pro
     assert res.status == GoalStatus.STATUS_ABORTED and r.outcome == "cannot_converge"
     assert r.iterations == 2 and len(r.measurements) == 2
     assert "more accurate manipulator" in r.message
+
+
+def test_the_fast_loop_measures_with_continuous_sweeps(procs, ros):
+    """AlignPlane with mode continuous: each measurement is one continuous sweep at the goal's
+    velocity (DetectPlane's continuous mode), and the report says so."""
+    from action_msgs.msg import GoalStatus
+
+    start(
+        procs,
+        ros,
+        sim={"plate_tilt": R(20.0), "seed": 2, "wrist_max_acceleration": 20.0},
+    )
+    al = Align(ros)
+    g = al.goal(ref_deg=5.0, step_deg=0.0)
+    g.mode, g.velocity = "continuous", 2.0
+    res = al.run(g)
+    r = res.result
+    assert res.status == GoalStatus.STATUS_SUCCEEDED, r.message
+    assert r.outcome == "converged" and r.iterations == 2 and r.mode == "continuous"
+    assert "continuous at 2 rad/s" in r.message, r.message
+    m = r.measurements
+    # 300 deg at 2 rad/s, a scan every 25 ms: about 105 scans of 114 beams each (a stop-and-go
+    # measurement at 30 deg has 11 scans, 1254 points).
+    assert all(90 * 114 <= x.num_points <= 130 * 114 for x in m), [x.num_points for x in m]
+    assert math.degrees(m[0].plane_angle) == pytest.approx(20.0, abs=0.3)
+    aligned = true_plane(ros)
+    assert math.degrees(aligned.plane_angle) == pytest.approx(3.0, abs=0.4)
+    assert error_deg(r.plane, aligned) < bound(MEAN_ERR_10DEG_FULL)
+
+
+def test_fast_loop_goals_that_cannot_work_are_refused_naming_why(procs, ros):
+    from action_msgs.msg import GoalStatus
+
+    start(procs, ros)
+    al = Align(ros)
+    cases = [
+        ({"mode": "passive"}, 5.0, 0.0, ["mode", "passive"]),
+        ({"mode": "stop_and_go", "velocity": 2.0}, 5.0, 30.0, ["velocity", "continuous"]),
+        ({"mode": "continuous"}, 0.0, 0.0, ["reference_angle", "continuous"]),
+        ({"mode": "continuous"}, 5.0, 30.0, ["wrist_step", "stop_and_go"]),
+        ({"mode": "continuous", "velocity": -1.0}, 5.0, 0.0, ["velocity", "-1"]),
+    ]
+    for fields, ref, step, words in cases:
+        g = al.goal(ref_deg=ref, tol_deg=1.0 if ref == 0 else 0.0, step_deg=step)
+        for k, v in fields.items():
+            setattr(g, k, v)
+        res = al.run(g)
+        assert res.status == GoalStatus.STATUS_ABORTED, fields
+        assert res.result.outcome == "refused", (fields, res.result.message)
+        for w in words:
+            assert w in res.result.message, (fields, res.result.message)
 
 
 BAD_ALIGN_GOALS = [

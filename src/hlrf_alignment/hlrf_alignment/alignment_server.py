@@ -163,12 +163,16 @@ class AlignmentServer(HlrfNode):
                 f"{what} not available within {self.p.server_wait:g} s"
             ) from None
 
-    async def _detect_once(self, scope, method, step):
+    async def _detect_once(self, scope, req):
         await self._server_ready(
             self._detect.server_is_ready, "/detect_plane action server", scope
         )
         g = DetectPlane.Goal()
-        g.method, g.wrist_step = method, step
+        g.method, g.mode = req.method, req.mode
+        if req.mode == "continuous":
+            g.velocity = req.velocity
+        else:
+            g.wrist_step = req.wrist_step
         heard = [time.monotonic()]
 
         def on_feedback(_msg):
@@ -256,8 +260,9 @@ class AlignmentServer(HlrfNode):
         except GoalError as e:
             raise GoalFailed(f"refused: {e}", outcome="refused") from None
         curve = None
-        try:
-            curve = self.table.curve(req.method, req.wrist_step)
+        try:  # the calibrated error curve is a stop-and-go step's
+            if req.mode == "stop_and_go":
+                curve = self.table.curve(req.method, req.wrist_step)
         except CalibrationError:
             pass
         if req.reference_angle > 0:
@@ -275,8 +280,8 @@ class AlignmentServer(HlrfNode):
             max_error=curve.max_error_at if curve is not None else None,
         )
         self.get_logger().info(
-            f"align_plane: θref {math.degrees(theta_ref):.3f}°, {req.method}, Δθw "
-            f"{math.degrees(req.wrist_step):g}°, up to {req.max_iterations} measurements, "
+            f"align_plane: θref {math.degrees(theta_ref):.3f}°, {req.method}, "
+            f"{req.describe()}, up to {req.max_iterations} measurements, "
             f"max correction {math.degrees(req.max_correction):.1f}°, error curve "
             f"{'calibrated' if curve is not None else 'from each normal covariance'}"
         )
@@ -293,7 +298,7 @@ class AlignmentServer(HlrfNode):
 
         try:
             out = await run_alignment(
-                lambda: self._detect_once(scope, req.method, req.wrist_step),
+                lambda: self._detect_once(scope, req),
                 lambda n: self._align_once(scope, n),
                 cfg,
                 feedback,
@@ -306,8 +311,9 @@ class AlignmentServer(HlrfNode):
             raise
         except AlignmentAborted as e:
             raise GoalFailed(
-                f"measurement {fb.iteration}: {e}",
+                f"measurement {fb.iteration} ({req.describe()}): {e}",
                 outcome="failed",
+                mode=req.mode,
                 iterations=fb.iteration,
                 measurements=[_measurement_msg(m) for m in ms],
             ) from None
@@ -317,7 +323,8 @@ class AlignmentServer(HlrfNode):
             if self._last_plane_base is not None:
                 result.plane_base = self._last_plane_base
         result.iterations, result.success = out.iterations, out.success
-        result.outcome, result.message = out.outcome, out.message
+        result.outcome, result.mode = out.outcome, req.mode
+        result.message = f"{out.message} ({req.describe()})"
         result.measurements = [_measurement_msg(m) for m in out.measurements]
         return result
 

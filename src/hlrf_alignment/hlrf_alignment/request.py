@@ -31,6 +31,17 @@ class AlignRequest:
     method: str
     wrist_step: float
     max_correction: float
+    mode: str = "stop_and_go"
+    velocity: float = 0.0  # continuous: rad/s, 0 = the detector's default
+
+    def describe(self) -> str:
+        if self.mode == "continuous":
+            v = f"{self.velocity:g} rad/s" if self.velocity else "the detector's velocity"
+            return f"continuous at {v}"
+        return f"stop_and_go, Δθw {math.degrees(self.wrist_step):g}°"
+
+
+MODES = ("stop_and_go", "continuous")
 
 
 def _finite_nonneg(name, v, unit="rad"):
@@ -77,4 +88,20 @@ def check_align_goal(goal, d: AlignDefaults, methods) -> AlignRequest:
             f"({math.degrees(d.max_correction):.2f} deg): a goal may only lower it"
         )
     cap = cap or d.max_correction
-    return AlignRequest(tol, ref, iters, method, step, cap)
+    mode = str(goal.mode or "stop_and_go")
+    if mode not in MODES:
+        raise GoalError(
+            f"mode = {goal.mode!r} is not one of {', '.join(MODES)} (the loop moves the wrist "
+            "itself: passive is for a sweep someone else makes)"
+        )
+    velocity = _finite_nonneg("velocity", goal.velocity, "rad/s")
+    if mode == "stop_and_go" and velocity > 0:
+        raise GoalError(f"velocity = {velocity!r} rad/s is for mode continuous, not stop_and_go")
+    if mode == "continuous" and goal.wrist_step > 0:
+        raise GoalError("wrist_step is for mode stop_and_go: a continuous sweep has no steps")
+    if mode == "continuous" and ref == 0.0:
+        raise GoalError(
+            "mode continuous needs reference_angle (θref) > 0: the calibration's θref tables "
+            "cover stop-and-go wrist steps"
+        )
+    return AlignRequest(tol, ref, iters, method, step, cap, mode, velocity)
