@@ -78,7 +78,7 @@ def test_every_import_is_declared(pkg):
 
 @pytest.mark.parametrize("pkg", PACKAGES, ids=[p.name for p in PACKAGES])
 def test_nothing_declared_is_unused(pkg):
-    if pkg.name == "hlrf_interfaces":  # message packages: the generators use them
+    if pkg.name in ("hlrf_interfaces", "tf2_msgs"):  # message packages: the generators use them
         return
     extra = declared(pkg) - needed(pkg) - IMPLICIT - RUNTIME.get(pkg.name, set())
     assert not extra, f"{pkg.name}/package.xml declares {sorted(extra)} but imports none of it"

@@ -17,6 +17,7 @@ ROS_LAYER = {
     "urg_node",
     "wrist_node",
     "plane_detector_node",
+    "frames_node",
     "detector_session",
     "sim_node",
     "alignment_server",

@@ -15,11 +15,12 @@ from harness import INSTALL
 EXPECTED = {
     "hlrf_interfaces": [],
     "hlrf_driver": ["wrist_node", "urg_node"],
-    "hlrf_perception": ["plane_detector"],
+    "hlrf_perception": ["plane_detector", "frames"],
     "hlrf_alignment": ["alignment_server", "calibrate_mounting"],
     "hlrf_sim": ["sim_node"],
     "hlrf_bringup": ["bringup", "demo", "calibrate"],
     "hlrf_geometry": [],
+    "tf2_msgs": [],
 }
 
 

@@ -8,6 +8,7 @@ PACKAGE = "hlrf_perception"
 # finds them.
 CONSOLE_SCRIPTS = [
     "plane_detector = hlrf_perception.plane_detector_node:main",
+    "frames = hlrf_perception.frames_node:main",
 ]
 
 setup(

@@ -37,12 +37,14 @@ GRAPHS = {
         NodeSpec("hlrf_sim", "sim_node"),
         NodeSpec("hlrf_perception", "plane_detector"),
         NodeSpec("hlrf_alignment", "alignment_server"),
+        NodeSpec("hlrf_perception", "frames"),
     ),
     "hardware": (
         NodeSpec("hlrf_driver", "urg_node"),
         NodeSpec("hlrf_driver", "wrist_node"),
         NodeSpec("hlrf_perception", "plane_detector"),
         NodeSpec("hlrf_alignment", "alignment_server"),
+        NodeSpec("hlrf_perception", "frames"),
     ),
     "serial-sim": (),  # built by start_serial_sim(): the device paths are known only at run time
 }
@@ -215,6 +217,7 @@ def start_serial_sim(graph: Graph, device_file: Path, timeout: float = 30.0) -> 
             NodeSpec("hlrf_driver", "wrist_node", ("-p", f"port:={paths['wrist']}")),
             NodeSpec("hlrf_perception", "plane_detector"),
             NodeSpec("hlrf_alignment", "alignment_server"),
+            NodeSpec("hlrf_perception", "frames"),
         ]
     )
     return paths

@@ -66,3 +66,21 @@ def plane_msg_in_frame(msg: Plane, transform, frame_id: str) -> Plane:
     )
     out.num_scans, out.method, out.compute_time = msg.num_scans, msg.method, msg.compute_time
     return out
+
+
+def transform_msg(transform, parent: str, child: str, stamp=None):
+    """geometry_msgs/TransformStamped of a 4x4 transform: the pose of ``child`` in ``parent``
+    (tf's convention); ``stamp``: a builtin_interfaces/Time, or left 0."""
+    from geometry_msgs.msg import TransformStamped
+
+    t = np.asarray(transform, dtype=float)
+    m = TransformStamped()
+    if stamp is not None:
+        m.header.stamp = stamp
+    m.header.frame_id, m.child_frame_id = parent, child
+    tr = m.transform.translation
+    tr.x, tr.y, tr.z = (float(v) for v in t[:3, 3])
+    q = quaternion_from_matrix(t[:3, :3])
+    r = m.transform.rotation
+    r.x, r.y, r.z, r.w = (float(v) for v in q)
+    return m

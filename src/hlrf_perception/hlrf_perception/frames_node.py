@@ -1,0 +1,183 @@
+"""frames: the graph's frames on /tf and /tf_static, so RViz, Foxglove and a cell's tf tree can
+place /sweep_cloud, /plane_marker and the LRF (what robot_state_publisher does for a URDF).
+
+    base_link --(/wrist_pose)--> wrist_link --(the wrist joint, Rz(psi))--> laser_mount
+    laser_mount --(the mounting W_S T, /tf_static)--> laser
+
+``wrist_link`` is the wrist at angle 0 ({W}); ``laser_mount`` turns with the wrist joint about
+z_w; the mounting is the one plane_detector uses (latched on /plane_detector/mounting, so a
+mounting_file's calibration shows here too). Each input is checked as the detector checks it
+(hlrf_perception.inputs: finite values, plausible stamps, the joint by name); a bad one is
+dropped and counted in /diagnostics. The transforms carry their inputs' stamps.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from hlrf_geometry.conversions import pose_matrix, transform_msg
+from hlrf_geometry.geometry import rot_z
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from hlrf_common.lifecycle import HlrfNode
+from hlrf_common.lifecycle import main as run_node
+from hlrf_common.params import Param, ParamTable
+from tf2_msgs.msg import TFMessage
+
+from .inputs import DropCounter, StampWindow, check_joint, check_stamp, stamp_ns
+
+TABLE = ParamTable(
+    [
+        Param(
+            "joint_name", "wrist_joint", "joint in /joint_states that turns the LRF", nonempty=True
+        ),
+        Param("base_frame", "base_link", "frame of /wrist_pose", nonempty=True),
+        Param("wrist_frame", "wrist_link", "the wrist at angle 0 ({W})", nonempty=True),
+        Param("mount_frame", "laser_mount", "turns with the wrist joint about z_w", nonempty=True),
+        Param("laser_frame", "laser", "the LRF ({S}), the frame of /scan", nonempty=True),
+        Param(
+            "stamp_max_age",
+            2.0,
+            "inputs stamped longer ago than this (s) are dropped",
+            lo=0.0,
+            lo_open=True,
+        ),
+        Param(
+            "stamp_max_future",
+            0.05,
+            "inputs stamped further ahead than this (s) are dropped",
+            lo=0.0,
+        ),
+    ]
+)
+TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+# tf2's static broadcaster QoS: one latched message holding every static transform.
+TF_STATIC_QOS = QoSProfile(
+    depth=1,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    reliability=ReliabilityPolicy.RELIABLE,
+)
+LATCHED = TF_STATIC_QOS
+
+
+class Frames(HlrfNode):
+    def __init__(self):
+        super().__init__("frames", TABLE)
+        self._tf = self.create_publisher(TFMessage, "/tf", TF_QOS)
+        self._tf_static = self.create_publisher(TFMessage, "/tf_static", TF_STATIC_QOS)
+        self._diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._drops = {t: DropCounter() for t in ("joint_states", "wrist_pose", "mounting")}
+        self._sent = {"joint_states": 0, "wrist_pose": 0, "mounting": 0}
+        self.create_subscription(JointState, "joint_states", self._on_joint, 100)
+        self.create_subscription(PoseStamped, "wrist_pose", self._on_pose, 10)
+        self.create_subscription(
+            PoseStamped, "plane_detector/mounting", self._on_mounting, LATCHED
+        )
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.get_logger().info(
+            f"frames ready: /tf {self.p.base_frame} -> {self.p.wrist_frame} -> "
+            f"{self.p.mount_frame}, /tf_static {self.p.mount_frame} -> {self.p.laser_frame}"
+        )
+
+    def _window(self) -> StampWindow:
+        return StampWindow(self.p.stamp_max_age, self.p.stamp_max_future)
+
+    def _drop(self, topic, why) -> None:
+        self._drops[topic].add(*why)
+        self.get_logger().debug(f"dropped a /{topic} message: {why[1]}")
+
+    def _on_joint(self, msg: JointState) -> None:
+        now = self.get_clock().now().nanoseconds
+        sample, why = check_joint(
+            msg.name,
+            msg.position,
+            msg.velocity,
+            stamp_ns(msg.header.stamp),
+            self.p.joint_name,
+            now,
+            self._window(),
+        )
+        if why is not None:
+            self._drop("joint_states", why)
+        if sample is None:
+            return
+        t = np.eye(4)
+        t[:3, :3] = rot_z(sample.position)
+        self._tf.publish(
+            TFMessage(
+                transforms=[
+                    transform_msg(t, self.p.wrist_frame, self.p.mount_frame, msg.header.stamp)
+                ]
+            )
+        )
+        self._sent["joint_states"] += 1
+
+    def _pose(self, topic: str, msg: PoseStamped, frame: str, check_age: bool):
+        if msg.header.frame_id != frame:
+            self._drop(topic, ("frame", f"frame_id {msg.header.frame_id!r}, expected {frame!r}"))
+            return None
+        if check_age:
+            now = self.get_clock().now().nanoseconds
+            why = check_stamp(stamp_ns(msg.header.stamp), now, self._window())
+            if why is not None:
+                self._drop(topic, why)
+                return None
+        try:
+            return pose_matrix(msg.pose)
+        except ValueError as e:
+            self._drop(topic, ("pose", str(e)))
+            return None
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        t = self._pose("wrist_pose", msg, self.p.base_frame, True)
+        if t is not None:
+            self._tf.publish(
+                TFMessage(
+                    transforms=[
+                        transform_msg(t, self.p.base_frame, self.p.wrist_frame, msg.header.stamp)
+                    ]
+                )
+            )
+            self._sent["wrist_pose"] += 1
+
+    def _on_mounting(self, msg: PoseStamped) -> None:
+        # Latched: its stamp is when the detector started, not a time window.
+        t = self._pose("mounting", msg, self.p.wrist_frame, False)
+        if t is not None:
+            self._tf_static.publish(
+                TFMessage(
+                    transforms=[
+                        transform_msg(t, self.p.mount_frame, self.p.laser_frame, msg.header.stamp)
+                    ]
+                )
+            )
+            self._sent["mounting"] += 1
+
+    def _publish_diagnostics(self) -> None:
+        st = DiagnosticStatus(name="frames: inputs", hardware_id="frames")
+        dropped = sum(c.total for c in self._drops.values())
+        st.level = DiagnosticStatus.WARN if dropped else DiagnosticStatus.OK
+        st.message = (
+            f"{dropped} messages dropped since start" if dropped else "no messages dropped"
+        )
+        values = {f"/{k} transforms sent": n for k, n in self._sent.items()}
+        for topic, c in self._drops.items():
+            for k, n in c.counts.items():
+                values[f"/{topic} dropped: {k}"] = f"{n} (last: {c.last[k]})"
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [st]
+        self._diag.publish(arr)
+
+
+def main(args=None) -> int:
+    return run_node(Frames, args, label="frames")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,130 @@
+"""/tf and /tf_static (issue 20): the frames node against sim_node and plane_detector, each in
+its own process; and tf2_msgs built here with upstream's type hashes, so tf2, RViz and Foxglove
+read what it publishes."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from graph_helpers import SIM_FAST
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("msg", ["TFMessage", "TF2Error"])
+def test_tf2_msgs_has_upstreams_type_hash(msg):
+    """rosbags' Jazzy typestore carries upstream tf2_msgs: the hash rosidl computed here for the
+    same definition must equal it (a different hash and no tf2 subscriber would match)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    built = json.loads((ROOT / f"install/tf2_msgs/share/tf2_msgs/msg/{msg}.json").read_text())
+    mine = next(
+        h["hash_string"] for h in built["type_hashes"] if h["type_name"] == f"tf2_msgs/msg/{msg}"
+    )
+    assert mine == get_typestore(Stores.ROS2_JAZZY).hash_rihs01(f"tf2_msgs/msg/{msg}")
+
+
+def _matrix(tf):
+    from hlrf_geometry.geometry import homogeneous, quaternion_matrix
+
+    r, t = tf.transform.rotation, tf.transform.translation
+    return homogeneous(quaternion_matrix([r.x, r.y, r.z, r.w]), [t.x, t.y, t.z])
+
+
+@pytest.mark.graph
+def test_frames_publishes_the_wrist_the_turning_mount_and_the_lrf(procs, ros, tmp_path):
+    from geometry_msgs.msg import PoseStamped
+    from hlrf_geometry.conversions import pose_matrix
+    from hlrf_geometry.geometry import Mounting, rot_z
+    from hlrf_geometry.mounting_file import MountingCalibration, write_mounting_file
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    from tf2_msgs.msg import TFMessage
+
+    used = Mounting((0.004, 0.118, -0.002), -1.56, -1.5608, 0.0)
+    path = tmp_path / "mounting.yaml"
+    write_mounting_file(
+        path, MountingCalibration(used, np.eye(6) * 1e-10, "2026-12-21", "test", 5, 0.001)
+    )
+    procs.node("hlrf_sim", "sim_node", params=SIM_FAST)
+    procs.node("hlrf_perception", "plane_detector", params={"mounting_file": str(path)})
+    procs.node("hlrf_perception", "frames")
+    ros.wait_for_nodes({"sim_node", "plane_detector", "frames"}, procs=procs)
+    static, dynamic, joints, poses = [], [], [], []
+    latched = QoSProfile(
+        depth=1,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        reliability=ReliabilityPolicy.RELIABLE,
+    )
+    ros.node.create_subscription(TFMessage, "/tf_static", static.append, latched)
+    ros.node.create_subscription(TFMessage, "/tf", dynamic.append, 100)
+    ros.node.create_subscription(JointState, "joint_states", joints.append, 100)
+    ros.node.create_subscription(PoseStamped, "wrist_pose", poses.append, 10)
+    ros.wait_for(lambda: static, 10.0, "/tf_static")
+    # The mounting the detector uses (its mounting_file's), from the turning mount to the LRF.
+    (m,) = static[-1].transforms
+    assert (m.header.frame_id, m.child_frame_id) == ("laser_mount", "laser")
+    np.testing.assert_allclose(_matrix(m), used.matrix(), atol=1e-9)
+    # The wrist joint turns the mount about z_w; /wrist_pose places the wrist in base_link.
+    ros.wait_for(lambda: len(joints) > 5 and poses, 10.0, "joint states and wrist poses")
+    ros.wait_for(
+        lambda: (
+            {t.child_frame_id for msg in dynamic for t in msg.transforms}
+            >= {"laser_mount", "wrist_link"}
+        ),
+        10.0,
+        "both /tf transforms",
+    )
+    by_stamp = {
+        (j.header.stamp.sec, j.header.stamp.nanosec): j.position[j.name.index("wrist_joint")]
+        for j in joints
+    }
+    rotor = [t for msg in dynamic for t in msg.transforms if t.child_frame_id == "laser_mount"]
+    matched = [t for t in rotor if (t.header.stamp.sec, t.header.stamp.nanosec) in by_stamp]
+    assert matched, "no /tf of the mount carries a joint state's stamp"
+    for t in matched:
+        assert t.header.frame_id == "wrist_link"
+        psi = by_stamp[(t.header.stamp.sec, t.header.stamp.nanosec)]
+        want = np.eye(4)
+        want[:3, :3] = rot_z(psi)
+        np.testing.assert_allclose(_matrix(t), want, atol=1e-9)
+    wrist = [t for msg in dynamic for t in msg.transforms if t.child_frame_id == "wrist_link"]
+    assert wrist[-1].header.frame_id == "base_link"
+    pose_by_stamp = {(p.header.stamp.sec, p.header.stamp.nanosec): p for p in poses}
+    pairs = [
+        (t, pose_by_stamp[k])
+        for t in wrist
+        if (k := (t.header.stamp.sec, t.header.stamp.nanosec)) in pose_by_stamp
+    ]
+    assert pairs
+    for t, p in pairs:
+        np.testing.assert_allclose(_matrix(t), pose_matrix(p.pose), atol=1e-9)
+    # Untrusted input: a /wrist_pose in another frame is dropped and counted, not published.
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    diags = []
+    ros.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    rogue = ros.node.create_publisher(PoseStamped, "wrist_pose", 10)
+    bad = PoseStamped()
+    bad.header.frame_id = "odom"
+    bad.header.stamp = ros.node.get_clock().now().to_msg()
+    bad.pose.orientation.w = 1.0
+
+    def counted():
+        rogue.publish(bad)
+        for arr in diags:
+            for st in arr.status:
+                if st.name == "frames: inputs":
+                    v = {kv.key: kv.value for kv in st.values}
+                    n = v.get("/wrist_pose dropped: frame", "0 ").split()[0]
+                    if int(n) >= 1 and "odom" in v["/wrist_pose dropped: frame"]:
+                        return True
+        return False
+
+    ros.wait_for(counted, 10.0, "the frames node counting the rogue /wrist_pose")
+    assert not [t for msg in dynamic for t in msg.transforms if t.header.frame_id == "odom"], (
+        "a pose in another frame reached /tf"
+    )
