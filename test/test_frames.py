@@ -65,7 +65,7 @@ def test_frames_publishes_the_wrist_the_turning_mount_and_the_lrf(procs, ros, tm
     ros.node.create_subscription(PoseStamped, "wrist_pose", poses.append, 10)
     ros.wait_for(lambda: static, 10.0, "/tf_static")
     # The mounting the detector uses (its mounting_file's), from the turning mount to the LRF.
-    (m,) = static[-1].transforms
+    (m,) = [t for t in static[-1].transforms if t.child_frame_id == "laser"]
     assert (m.header.frame_id, m.child_frame_id) == ("laser_mount", "laser")
     np.testing.assert_allclose(_matrix(m), used.matrix(), atol=1e-9)
     # The wrist joint turns the mount about z_w; /wrist_pose places the wrist in base_link.
@@ -128,3 +128,22 @@ def test_frames_publishes_the_wrist_the_turning_mount_and_the_lrf(procs, ros, tm
     assert not [t for msg in dynamic for t in msg.transforms if t.header.frame_id == "odom"], (
         "a pose in another frame reached /tf"
     )
+    # A plate found: base_link -> plate joins /tf_static (with the mounting, in one message),
+    # at the plane's point, its z axis along the normal in base_link.
+    from action_msgs.msg import GoalStatus
+
+    from graph_helpers import Detect
+
+    res = Detect(ros).run(step_deg=60.0)
+    assert res.status == GoalStatus.STATUS_SUCCEEDED, res.result.message
+    pb = res.result.plane_base
+    ros.wait_for(
+        lambda: {t.child_frame_id for t in static[-1].transforms} == {"laser", "plate"},
+        10.0,
+        "the plate on /tf_static",
+    )
+    (plate,) = [t for t in static[-1].transforms if t.child_frame_id == "plate"]
+    assert plate.header.frame_id == "base_link"
+    t = _matrix(plate)
+    np.testing.assert_allclose(t[:3, 2], [pb.normal.x, pb.normal.y, pb.normal.z], atol=1e-9)
+    np.testing.assert_allclose(t[:3, 3], [pb.point.x, pb.point.y, pb.point.z], atol=1e-12)

@@ -3,12 +3,15 @@ place /sweep_cloud, /plane_marker and the LRF (what robot_state_publisher does f
 
     base_link --(/wrist_pose)--> wrist_link --(the wrist joint, Rz(psi))--> laser_mount
     laser_mount --(the mounting W_S T, /tf_static)--> laser
+    base_link --(the last plate found, /plane_base, /tf_static)--> plate
 
 ``wrist_link`` is the wrist at angle 0 ({W}); ``laser_mount`` turns with the wrist joint about
 z_w; the mounting is the one plane_detector uses (latched on /plane_detector/mounting, so a
-mounting_file's calibration shows here too). Each input is checked as the detector checks it
-(hlrf_perception.inputs: finite values, plausible stamps, the joint by name); a bad one is
-dropped and counted in /diagnostics. The transforms carry their inputs' stamps.
+mounting_file's calibration shows here too); ``plate`` is the last plane the detector found in
+base_link (at its point, z along its normal: a plate is fixed in the cell, so it is static).
+Each input is checked as the detector checks it (hlrf_perception.inputs: finite values,
+plausible stamps, the joint by name, the frame); a bad one is dropped and counted in
+/diagnostics. The transforms carry their inputs' stamps.
 """
 
 from __future__ import annotations
@@ -19,13 +22,14 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from hlrf_geometry.conversions import pose_matrix, transform_msg
-from hlrf_geometry.geometry import rot_z
+from hlrf_geometry.geometry import homogeneous, quaternion_matrix, quaternion_z_to, rot_z
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from hlrf_common.lifecycle import HlrfNode
 from hlrf_common.lifecycle import main as run_node
 from hlrf_common.params import Param, ParamTable
+from hlrf_interfaces.msg import Plane
 from tf2_msgs.msg import TFMessage
 
 from .inputs import DropCounter, StampWindow, check_joint, check_stamp, stamp_ns
@@ -39,6 +43,7 @@ TABLE = ParamTable(
         Param("wrist_frame", "wrist_link", "the wrist at angle 0 ({W})", nonempty=True),
         Param("mount_frame", "laser_mount", "turns with the wrist joint about z_w", nonempty=True),
         Param("laser_frame", "laser", "the LRF ({S}), the frame of /scan", nonempty=True),
+        Param("plate_frame", "plate", "the last plate found (in base_frame)", nonempty=True),
         Param(
             "stamp_max_age",
             2.0,
@@ -70,13 +75,16 @@ class Frames(HlrfNode):
         self._tf = self.create_publisher(TFMessage, "/tf", TF_QOS)
         self._tf_static = self.create_publisher(TFMessage, "/tf_static", TF_STATIC_QOS)
         self._diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self._drops = {t: DropCounter() for t in ("joint_states", "wrist_pose", "mounting")}
-        self._sent = {"joint_states": 0, "wrist_pose": 0, "mounting": 0}
+        topics = ("joint_states", "wrist_pose", "mounting", "plane_base")
+        self._drops = {t: DropCounter() for t in topics}
+        self._sent = dict.fromkeys(topics, 0)
+        self._static = {}  # child frame -> TransformStamped: /tf_static carries them all
         self.create_subscription(JointState, "joint_states", self._on_joint, 100)
         self.create_subscription(PoseStamped, "wrist_pose", self._on_pose, 10)
         self.create_subscription(
             PoseStamped, "plane_detector/mounting", self._on_mounting, LATCHED
         )
+        self.create_subscription(Plane, "plane_base", self._on_plane, LATCHED)
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
             f"frames ready: /tf {self.p.base_frame} -> {self.p.wrist_frame} -> "
@@ -148,14 +156,29 @@ class Frames(HlrfNode):
         # Latched: its stamp is when the detector started, not a time window.
         t = self._pose("mounting", msg, self.p.wrist_frame, False)
         if t is not None:
-            self._tf_static.publish(
-                TFMessage(
-                    transforms=[
-                        transform_msg(t, self.p.mount_frame, self.p.laser_frame, msg.header.stamp)
-                    ]
-                )
-            )
+            self._set_static(t, self.p.mount_frame, self.p.laser_frame, msg.header.stamp)
             self._sent["mounting"] += 1
+
+    def _on_plane(self, msg: Plane) -> None:
+        if msg.header.frame_id != self.p.base_frame:
+            why = f"frame_id {msg.header.frame_id!r}, expected {self.p.base_frame!r}"
+            self._drop("plane_base", ("frame", why))
+            return
+        p = np.array([msg.point.x, msg.point.y, msg.point.z], dtype=float)
+        n = np.array([msg.normal.x, msg.normal.y, msg.normal.z], dtype=float)
+        ok = np.isfinite(p).all() and np.isfinite(n).all() and abs(np.linalg.norm(n) - 1) < 1e-6
+        if not ok:
+            self._drop("plane_base", ("plane", f"point {p.tolist()}, normal {n.tolist()}"))
+            return
+        t = homogeneous(quaternion_matrix(quaternion_z_to(n)), p)
+        self._set_static(t, self.p.base_frame, self.p.plate_frame, msg.header.stamp)
+        self._sent["plane_base"] += 1
+
+    def _set_static(self, t, parent: str, child: str, stamp) -> None:
+        """tf2's static broadcaster semantics: one latched message with every static transform
+        (a late subscriber gets only the last message)."""
+        self._static[child] = transform_msg(t, parent, child, stamp)
+        self._tf_static.publish(TFMessage(transforms=list(self._static.values())))
 
     def _publish_diagnostics(self) -> None:
         st = DiagnosticStatus(name="frames: inputs", hardware_id="frames")
