@@ -13,7 +13,7 @@ setup:
 test: setup
 	@$(RUN) python -m pytest test $(PYTEST_ARGS)
 
-LINT_PATHS := src test bench scripts
+LINT_PATHS := src test bench scripts examples
 
 lint: setup
 	.venv/bin/ruff check $(LINT_PATHS)
