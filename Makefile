@@ -1,6 +1,6 @@
 # The two commands: `make demo` (the main job) and `make test` (all tests).
 # Both run `make setup` first, which does nothing when nothing changed.
-# `make lint`: ruff (installed into .venv by setup) over src test bench scripts, see ruff.toml.
+# `make lint`: ruff (installed into .venv by setup) over src test bench scripts examples, see ruff.toml.
 SHELL := /bin/bash
 RUN := scripts/run.sh
 PYTEST_ARGS ?=
