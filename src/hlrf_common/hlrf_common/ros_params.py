@@ -11,9 +11,16 @@ callback accepted it).
 
 from __future__ import annotations
 
+import math
 from typing import Callable
 
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
 
 from .params import ConfigError, Param, ParamTable
 
@@ -29,15 +36,35 @@ _TYPES = {
 }
 
 
-def descriptor(p: Param) -> ParameterDescriptor:
+INT64_MAX = 2**63 - 1
+
+
+def descriptor(p: Param, final: bool = True) -> ParameterDescriptor:
+    """The ROS descriptor of ``p``: description, constraints in words, read-only, and a
+    ``floating_point_range`` / ``integer_range`` for a bounded scalar number (closed: an open
+    bound is the table's to refuse, with its own reason). ``final=False``: the first
+    declaration, before the table has validated the value (no range, not read-only, so that a
+    bad value reaches the table's one-line error, not rclpy's exception)."""
     d = ParameterDescriptor(
-        description=p.description, read_only=p.read_only, additional_constraints=p.range_text()
+        description=p.description,
+        read_only=p.read_only and final,
+        additional_constraints=p.range_text(),
     )
     if p.kind is float:
         # Doubles also take integers (speed:=2, [0, 0.1, 0]); the table checks the type.
         d.dynamic_typing = True
     else:
         d.type = _TYPES[(p.kind, p.is_list)]
+    bounded = p.lo is not None or p.hi is not None
+    if final and bounded and not p.is_list and not p.allow_nonfinite:
+        if p.kind is float:
+            lo = -math.inf if p.lo is None else float(p.lo)
+            hi = math.inf if p.hi is None else float(p.hi)
+            d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+        elif p.kind is int:
+            lo = -INT64_MAX - 1 if p.lo is None else math.ceil(p.lo)
+            hi = INT64_MAX if p.hi is None else math.floor(p.hi)
+            d.integer_range = [IntegerRange(from_value=lo, to_value=hi, step=0)]
     return d
 
 
@@ -49,9 +76,15 @@ class NodeParams:
         self._table = table
         self._on_change = on_change
         for p in table:
-            node.declare_parameter(p.name, p.default, descriptor(p))
+            node.declare_parameter(p.name, p.default, descriptor(p, final=False))
         raw = {p.name: node.get_parameter(p.name).value for p in table}
         self._values = table.validate(raw)  # ConfigError: the node refuses to start
+        # Declared again with the whole descriptor (ranges, read-only) and the validated value.
+        for p in table:
+            node.undeclare_parameter(p.name)
+            node.declare_parameter(
+                p.name, self._values[p.name], descriptor(p), ignore_override=True
+            )
         self._pending: dict | None = None
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._apply)
