@@ -123,7 +123,7 @@ class _Graph:
         import rclpy
         from rclpy.context import Context
 
-        from hlrf_common.lifecycle import make_executor
+        from hlrf_common.node_main import make_executor
 
         self.rclpy = rclpy
         self.context = Context()
@@ -181,7 +181,7 @@ class _Graph:
 
 @pytest.fixture
 def graph():
-    from hlrf_common.lifecycle import HlrfNode
+    from hlrf_common.node_main import HlrfNode
 
     g = _Graph(lambda ctx: HlrfNode("common_probe", context=ctx))
     yield g
@@ -317,7 +317,7 @@ def test_stall_dumps_name_the_call_that_held_the_gil(tmp_path, armed):
 
     code = (
         "import time\n"
-        "from hlrf_common.lifecycle import _start_stall_dumps\n"
+        "from hlrf_common.node_main import _start_stall_dumps\n"
         "_start_stall_dumps('probe')\n"
         "time.sleep(0.3)\n"
         "def hold_the_gil():\n"

@@ -33,7 +33,7 @@ RUNTIME = {
     "hlrf_bringup": {"hlrf_driver", "hlrf_alignment", "hlrf_sim", "hlrf_perception"},
     "hlrf_bag": {"hlrf_interfaces", "sensor_msgs", "action_msgs"},  # reads their .msg files
     "hlrf_common": {"rmw_fastrtps_cpp"},  # its Fast DDS profiles are for that rmw
-    "hlrf_driver": {"rclpy"},  # its nodes are rclpy nodes (through hlrf_common.lifecycle)
+    "hlrf_driver": {"rclpy"},  # its nodes are rclpy nodes (through hlrf_common.node_main)
 }
 # Declared for reasons an import scan cannot see (the message generators, a build tool).
 IMPLICIT = {"rosidl_default_runtime", "ament_cmake", "rosidl_default_generators"}

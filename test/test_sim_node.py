@@ -346,7 +346,7 @@ def test_bad_parameters_stop_the_node_with_a_reason(procs):
     while p.alive() and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not p.alive()
-    assert p.proc.returncode == 2  # bad configuration (hlrf_common.lifecycle)
+    assert p.proc.returncode == 2  # bad configuration (hlrf_common.node_main)
     assert "unknown noise model 'pink'" in p.output()
 
 

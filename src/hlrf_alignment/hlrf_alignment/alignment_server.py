@@ -17,8 +17,8 @@ from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
 
 from hlrf_common.goals import GoalFailed
-from hlrf_common.lifecycle import HlrfNode
-from hlrf_common.lifecycle import main as run_node
+from hlrf_common.node_main import HlrfNode
+from hlrf_common.node_main import main as run_node
 from hlrf_common.params import Param, ParamTable
 from hlrf_common.waits import Interrupted, PeerLost, WaitError
 from hlrf_interfaces.action import AlignPlane, DetectPlane

@@ -167,7 +167,7 @@ def cmd_record(args, ros_args) -> int:
     if args.chunk_size <= 0:
         raise UsageError(f"--chunk-size must be > 0 bytes, got {args.chunk_size}")
     topics = None if args.all else [_topic(t) for t in (args.topics or DEFAULT_TOPICS)]
-    from hlrf_common.lifecycle import main as run_node
+    from hlrf_common.node_main import main as run_node
 
     from .record_node import Recorder
 
@@ -194,7 +194,7 @@ def cmd_play(args, ros_args) -> int:
     msgs, t0 = select(bag, args.topics, args.start)
     if not msgs:
         raise BagError(f"{bag.path}: no messages to play")
-    from hlrf_common.lifecycle import main as run_node
+    from hlrf_common.node_main import main as run_node
 
     from .play_node import Player
 

@@ -20,7 +20,7 @@ from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from hlrf_common.lifecycle import HlrfNode
+from hlrf_common.node_main import HlrfNode
 
 from .errors import UnknownTypeError
 from .playback import Schedule, playback_qos

@@ -20,7 +20,7 @@ import sys
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from hlrf_common.lifecycle import HlrfNode
+from hlrf_common.node_main import HlrfNode
 
 from .bag import BagWriter
 from .errors import BagError, UnknownTypeError

@@ -6,5 +6,5 @@
   for ``async`` callbacks on a single-threaded executor;
 * :mod:`hlrf_common.goals`: a one-goal-at-a-time action server whose every goal ends with a
   result the client receives;
-* :mod:`hlrf_common.lifecycle`: ``main()`` for a node: init, spin, signals, exit codes.
+* :mod:`hlrf_common.node_main`: ``main()`` for a node: init, spin, signals, exit codes.
 """

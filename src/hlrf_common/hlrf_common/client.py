@@ -27,7 +27,7 @@ import sys
 import threading
 import time
 
-from .lifecycle import destroy_waitables, make_executor
+from .node_main import destroy_waitables, make_executor
 
 RESEND_AFTER = 2.0  # s without a response before an idempotent request is sent once more
 
@@ -152,7 +152,7 @@ class ExecutorThread:
 
     def close(self):
         """Destroy the node's action clients in the executor thread (see
-        :func:`hlrf_common.lifecycle.destroy_waitables`), then stop it."""
+        :func:`hlrf_common.node_main.destroy_waitables`), then stop it."""
         if self._running and self._thread.is_alive():
             try:
                 self.run(lambda: destroy_waitables(self.node), timeout=5.0)

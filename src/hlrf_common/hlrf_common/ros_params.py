@@ -1,6 +1,6 @@
 """A :class:`~hlrf_common.params.ParamTable` on an rclpy node: every parameter declared with a
 descriptor (description, constraints, read-only), the values validated at start (a bad value
-raises ConfigError, which :func:`hlrf_common.lifecycle.main` turns into exit code 2), and every
+raises ConfigError, which :func:`hlrf_common.node_main.main` turns into exit code 2), and every
 later change validated as a whole in the on-set callback (refused with the reason) and applied in
 the post-set callback, never in the validator (rclpy may still refuse a change after the on-set
 callback accepted it).

@@ -26,8 +26,8 @@ from hlrf_geometry.geometry import homogeneous, quaternion_matrix, quaternion_z_
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from hlrf_common.lifecycle import HlrfNode
-from hlrf_common.lifecycle import main as run_node
+from hlrf_common.node_main import HlrfNode
+from hlrf_common.node_main import main as run_node
 from hlrf_common.params import Param, ParamTable
 from hlrf_interfaces.msg import Plane
 from tf2_msgs.msg import TFMessage

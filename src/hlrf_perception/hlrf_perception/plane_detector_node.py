@@ -27,8 +27,8 @@ from std_msgs.msg import Header
 from visualization_msgs.msg import Marker
 
 from hlrf_common.goals import GoalFailed
-from hlrf_common.lifecycle import HlrfNode
-from hlrf_common.lifecycle import main as run_node
+from hlrf_common.node_main import HlrfNode
+from hlrf_common.node_main import main as run_node
 from hlrf_common.params import ConfigError
 from hlrf_common.waits import (
     Interrupted,

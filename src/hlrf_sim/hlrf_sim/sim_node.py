@@ -22,8 +22,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, LaserScan
 
 from hlrf_common.goals import GoalFailed
-from hlrf_common.lifecycle import HlrfNode
-from hlrf_common.lifecycle import main as run_node
+from hlrf_common.node_main import HlrfNode
+from hlrf_common.node_main import main as run_node
 from hlrf_common.params import ConfigError, Param, ParamTable
 from hlrf_common.waits import Interrupted
 from hlrf_interfaces.action import MoveWrist

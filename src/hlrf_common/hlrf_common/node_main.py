@@ -1,4 +1,5 @@
-"""One life cycle for every hlrf node: ``main(make_node)``.
+"""How every hlrf node runs, from start to exit: ``main(make_node)`` and :class:`HlrfNode`.
+(Named ``node_main``, not "lifecycle": in ROS 2 that word means managed nodes, rclpy.lifecycle.)
 
 * ``rclpy.init`` without rclpy's signal handlers (they would shut the context down before the
   node could abort its goals and stop its hardware); SIGINT and SIGTERM set a flag instead;
