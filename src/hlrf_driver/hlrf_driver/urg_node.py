@@ -25,9 +25,9 @@ from sensor_msgs.msg import LaserScan
 
 from hlrf_common.device_process import DeviceProcessError
 from hlrf_common.faults import publish_blocker
+from hlrf_common.node_device import NodeDevice
 from hlrf_common.node_main import HlrfNode
 from hlrf_common.node_main import main as run_node
-from hlrf_common.node_device import NodeDevice
 from hlrf_common.params import Param, ParamTable
 from hlrf_driver.urg import BAUD_RATES, STAT_OK, ScanOut, UrgConfig, UrgStats
 
