@@ -47,11 +47,11 @@ def motion_time(vmax, amax, settle, start, end) -> float:
 
 
 def graph_part():
-    from hlrf_geometry.geometry import angle_between_normals
     from rclpy.action import ActionClient
 
     from graph_helpers import normal_of, true_plane
     from harness import ProcessGroup, RosClient
+    from hlrf_geometry.geometry import angle_between_normals
     from hlrf_interfaces.action import DetectPlane, MoveWrist
 
     t_motion = motion_time(2.0, WRIST["wrist_max_acceleration"], 0.0, 0.0, R(300.0))

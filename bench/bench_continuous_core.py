@@ -24,9 +24,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from hlrf_geometry.geometry import angle_between_normals, plane_angle  # noqa: E402
-
 from common import median_time, print_table  # noqa: E402
+from hlrf_geometry.geometry import angle_between_normals, plane_angle  # noqa: E402
 from hlrf_perception.continuous import (  # noqa: E402
     HERMITE_JUMP_CONSTANT,
     ContinuousSweepAssembler,

@@ -56,6 +56,16 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
+from common import (  # noqa: E402
+    MET,
+    NOT_MET,
+    TIE,
+    exit_status,
+    limit_verdict,
+    median_ci,
+    print_table,
+    target,
+)
 from hlrf_geometry.geometry import (  # noqa: E402
     Mounting,
     PlaneModel,
@@ -67,17 +77,6 @@ from hlrf_geometry.geometry import (  # noqa: E402
     ray_plane_ranges,
     scans_to_sweep,
     wrist_angles,
-)
-
-from common import (  # noqa: E402
-    MET,
-    NOT_MET,
-    TIE,
-    exit_status,
-    limit_verdict,
-    median_ci,
-    print_table,
-    target,
 )
 from hlrf_perception.estimators import fit_plane  # noqa: E402
 

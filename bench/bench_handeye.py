@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import MET, NOT_MET, exit_status, print_table, target  # noqa: E402
 from hlrf_geometry.geometry import (  # noqa: E402
     UBG_ANGLE_INCREMENT,
     Mounting,
@@ -41,8 +42,6 @@ from hlrf_geometry.geometry import (  # noqa: E402
     scans_to_sweep,
     wrist_angles,
 )
-
-from common import MET, NOT_MET, exit_status, print_table, target  # noqa: E402
 from hlrf_perception import handeye as he  # noqa: E402
 from hlrf_perception.estimators import fit_plane  # noqa: E402
 from hlrf_sim.handeye_sim import sweeps_at_poses  # noqa: E402

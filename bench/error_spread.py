@@ -8,8 +8,8 @@ The graph tests take their bounds from these means (test/graph_helpers.py).
 import math
 
 import numpy as np
-from hlrf_geometry.geometry import angle_between_normals
 
+from hlrf_geometry.geometry import angle_between_normals
 from hlrf_perception.estimators import fit_plane
 from hlrf_sim.paper import paper_sweep
 

@@ -20,10 +20,10 @@ from collections import Counter
 from pathlib import Path
 
 import yaml
-from hlrf_geometry.geometry import Mounting
 
 from hlrf_alignment.calibration import CalibrationTable
 from hlrf_alignment.loop import LoopConfig, run_alignment
+from hlrf_geometry.geometry import Mounting
 from hlrf_perception.estimators import fit_plane
 from hlrf_perception.sweep import SweepAssembler, plan_wrist_angles
 from hlrf_sim.sim import SimConfig, Simulation

@@ -41,14 +41,13 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 
-from hlrf_geometry.geometry import plane_angle  # noqa: E402
-
 from hlrf_alignment.calibration import (  # noqa: E402
     METRICS,
     CalibrationError,
     ErrorCurve,
     tilt_errors,
 )
+from hlrf_geometry.geometry import plane_angle  # noqa: E402
 from hlrf_perception.estimators import fit_plane, fit_planes_batch  # noqa: E402
 from hlrf_perception.range_fit import plane_crlb  # noqa: E402
 from hlrf_sim.manipulator import ManipulatorModel  # noqa: E402

@@ -16,6 +16,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+
 from hlrf_geometry.geometry import (
     UBG_ANGLE_INCREMENT,
     PlaneModel,
@@ -23,7 +24,6 @@ from hlrf_geometry.geometry import (
     rot_z,
     wrist_angles,
 )
-
 from hlrf_perception import handeye as he
 
 ROOT = Path(__file__).resolve().parents[1]

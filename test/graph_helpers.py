@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from hlrf_geometry.geometry import angle_between_normals
 
 # Mean angle between PCA's and the true normal (deg), the largest over theta_p = 0-30 deg, from

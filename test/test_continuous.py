@@ -7,10 +7,10 @@ import math
 
 import numpy as np
 import pytest
-from hlrf_geometry.geometry import angle_between_normals, plane_angle, scans_to_sweep
 
 from hlrf_driver import scip
 from hlrf_driver.urg import scan_geometry
+from hlrf_geometry.geometry import angle_between_normals, plane_angle, scans_to_sweep
 from hlrf_perception.continuous import (
     AFTER_JOINT_DATA,
     BEFORE_JOINT_DATA,

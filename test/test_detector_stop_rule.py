@@ -20,6 +20,8 @@ import threading
 
 import numpy as np
 import pytest
+
+from graph_helpers import Detect, R, normal_of
 from hlrf_geometry.geometry import (
     UBG_ANGLE_INCREMENT,
     Mounting,
@@ -28,8 +30,6 @@ from hlrf_geometry.geometry import (
     beam_rays,
     ray_plane_ranges,
 )
-
-from graph_helpers import Detect, R, normal_of
 
 pytestmark = pytest.mark.graph
 

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+
 from hlrf_geometry.geometry import (
     CoincidentPointsError,
     CollinearPointsError,
@@ -24,7 +25,6 @@ from hlrf_geometry.geometry import (
     scans_to_sweep,
     wrist_angles,
 )
-
 from hlrf_perception.estimators import (
     METHODS,
     NEEDS_BEAMS,

@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 import pytest
+
 from hlrf_geometry.geometry import (
     Mounting,
     PlaneModel,
@@ -30,7 +31,6 @@ from hlrf_geometry.geometry import (
     scans_to_sweep,
     wrist_angles,
 )
-
 from hlrf_perception.estimators import fit_plane
 
 TRIALS = 200

@@ -36,12 +36,12 @@ def _matrix(tf):
 @pytest.mark.graph
 def test_frames_publishes_the_wrist_the_turning_mount_and_the_lrf(procs, ros, tmp_path):
     from geometry_msgs.msg import PoseStamped
-    from hlrf_geometry.conversions import pose_matrix
-    from hlrf_geometry.geometry import Mounting, rot_z
-    from hlrf_geometry.mounting_file import MountingCalibration, write_mounting_file
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
+    from hlrf_geometry.conversions import pose_matrix
+    from hlrf_geometry.geometry import Mounting, rot_z
+    from hlrf_geometry.mounting_file import MountingCalibration, write_mounting_file
     from tf2_msgs.msg import TFMessage
 
     used = Mounting((0.004, 0.118, -0.002), -1.56, -1.5608, 0.0)

@@ -5,6 +5,9 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from hlrf_geometry.geometry import (
     GeometryError,
     Mounting,
@@ -20,8 +23,6 @@ from hlrf_geometry.geometry import (
     to_base,
     wrist_angles,
 )
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 
 def reference_point(r, a, psi, mounting):

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from hlrf_geometry.geometry import (
     UBG_ANGLE_INCREMENT,
     GeometryError,
@@ -17,7 +18,6 @@ from hlrf_geometry.geometry import (
     rpy_matrix,
     wrist_angles,
 )
-
 from hlrf_perception import handeye as he
 from hlrf_perception.fit_common import tangent_basis
 from hlrf_perception.handeye import common as he_common

@@ -87,8 +87,8 @@ def test_calibrate_mounting_recovers_the_true_mounting_and_the_detector_uses_it(
     procs, ros, tmp_path
 ):
     from action_msgs.msg import GoalStatus
-    from hlrf_geometry.geometry import Mounting
 
+    from hlrf_geometry.geometry import Mounting
     from hlrf_perception.handeye import read_mounting_file, rotation_error
     from hlrf_sim.world import mounting_with_error
 
@@ -153,10 +153,10 @@ def test_calibrate_mounting_starts_from_the_mounting_the_detector_uses(procs, ro
     parameters; it publishes it latched on /plane_detector/mounting and calibrate_mounting starts
     from it (it used to read the parameters over GetParameters and start from the nominal)."""
     from geometry_msgs.msg import PoseStamped
-    from hlrf_geometry.conversions import pose_matrix
-    from hlrf_geometry.geometry import Mounting
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+    from hlrf_geometry.conversions import pose_matrix
+    from hlrf_geometry.geometry import Mounting
     from hlrf_perception import handeye as he
 
     used = Mounting((0.004, 0.118, -0.002), -1.56, -1.5608, 0.0)

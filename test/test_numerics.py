@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
-from hlrf_geometry.geometry import angle_between_normals, plane_angle, tilt_from_z
 
+from hlrf_geometry.geometry import angle_between_normals, plane_angle, tilt_from_z
 from hlrf_perception.fit_common import ls_normal_covariance
 
 

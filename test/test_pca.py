@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+
 from hlrf_geometry.geometry import (
     CoincidentPointsError,
     CollinearPointsError,
@@ -20,7 +21,6 @@ from hlrf_geometry.geometry import (
     scans_to_sweep,
     wrist_angles,
 )
-
 from hlrf_perception.plane_fit import pca_fit, sym3_eigh
 
 MOUNTINGS = {

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from hlrf_alignment.calibration import tilt_errors
 from hlrf_geometry.geometry import (
     Mounting,
     PlaneModel,
@@ -24,8 +26,6 @@ from hlrf_geometry.geometry import (
     scans_to_sweep,
     wrist_angles,
 )
-
-from hlrf_alignment.calibration import tilt_errors
 from hlrf_perception.estimators import fit_plane, fit_planes_batch
 from hlrf_perception.plane_fit import pca_fit_batch
 from hlrf_perception.range_fit import plane_crlb, range_ml_batch

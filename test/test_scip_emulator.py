@@ -9,8 +9,8 @@ import time
 import numpy as np
 import pytest
 import serial
-from hlrf_geometry.geometry import PlaneModel
 
+from hlrf_geometry.geometry import PlaneModel
 from hlrf_sim.pty_device import PtyDevice
 from hlrf_sim.scip_emulator import Faults, ScipEmulator, plate_scan_source
 

@@ -5,8 +5,8 @@ import math
 
 import numpy as np
 import pytest
-from hlrf_geometry.geometry import angle_between_normals, plane_angle
 
+from hlrf_geometry.geometry import angle_between_normals, plane_angle
 from hlrf_sim.manipulator import AlignmentError, ManipulatorModel, rotation_between
 from hlrf_sim.sim import SimConfig, Simulation
 from hlrf_sim.world import Plate

@@ -5,9 +5,9 @@ import math
 
 import numpy as np
 import pytest
-from hlrf_geometry.geometry import Mounting
 from scipy import stats
 
+from hlrf_geometry.geometry import Mounting
 from hlrf_sim.noise import (
     GaussianNoise,
     NoiseModelError,

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
-from hlrf_geometry.geometry import PlaneModel, beam_rays, ray_plane_ranges
 
+from hlrf_geometry.geometry import PlaneModel, beam_rays, ray_plane_ranges
 from hlrf_perception import pipeline
 from hlrf_perception.detector_config import DetectorConfig
 from hlrf_perception.inputs import ScanData

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+
 from hlrf_geometry.geometry import (
     UBG_ANGLE_INCREMENT,
     Mounting,
@@ -15,7 +16,6 @@ from hlrf_geometry.geometry import (
     quaternion_z_to,
     ray_plane_ranges,
 )
-
 from hlrf_perception.plane_fit import pca_fit
 from hlrf_perception.sweep import SweepAssembler, SweepError, central_beams, plan_wrist_angles
 

@@ -33,7 +33,6 @@ def test_a_single_minus_inf_beam_is_left_out_alone_not_the_scan():
     """REP 117: -inf is "nearer than range_min", +inf "no return", NaN "no reading": each such
     beam is left out on its own; the scan is kept (one close beam lost whole scans before)."""
     from hlrf_geometry.geometry import Mounting
-
     from hlrf_perception.inputs import check_scan
     from hlrf_perception.sweep import SweepAssembler
 
@@ -116,7 +115,6 @@ def test_interleaved_publication_sequence_numbers_are_two_sources():
 
 def test_an_rms_below_the_noise_floor_and_too_much_dropped_input_are_unsound():
     from hlrf_geometry.geometry import Mounting
-
     from hlrf_perception.estimators import fit_plane
     from hlrf_perception.soundness import check_plane
     from hlrf_perception.sweep import SweepAssembler

@@ -12,10 +12,10 @@ import time
 import numpy as np
 import pytest
 import serial
-from hlrf_geometry.geometry import PlaneModel
 
 from hlrf_driver import scip
 from hlrf_driver.urg import BAUD_RATES, UrgConfig, UrgDriver, open_port
+from hlrf_geometry.geometry import PlaneModel
 from hlrf_sim.pty_device import PtyDevice
 from hlrf_sim.scip_emulator import ScipEmulator, plate_scan_source
 

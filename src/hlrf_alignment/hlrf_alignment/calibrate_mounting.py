@@ -71,7 +71,6 @@ def sweep(cell, step: float, end: float, timeout: float):
 def handeye_sweep(result, pose, fan: float):
     """A HandEyeSweep from a DetectPlane result with return_scans (fan: kept around the axis)."""
     from hlrf_geometry.handeye_data import HandEyeSweep
-
     from hlrf_perception.conversions import scan_data
     from hlrf_perception.sweep import central_beams
 

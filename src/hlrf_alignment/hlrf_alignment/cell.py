@@ -143,7 +143,6 @@ class Cell:
     def move_tool(self, pose, timeout: float = 30.0):
         """/move_tool to the 4x4 pose B_W T (absolute, so a resend is safe); the response."""
         from hlrf_geometry.conversions import pose_msg
-
         from hlrf_interfaces.srv import MoveTool
 
         cli = self.service(MoveTool, "move_tool")
@@ -186,6 +185,7 @@ class Cell:
     def wrist_pose(self, after_ns: int = 0, timeout: float = 5.0) -> np.ndarray:
         """The wrist pose B_W T (4x4) from /wrist_pose."""
         from geometry_msgs.msg import PoseStamped
+
         from hlrf_geometry.conversions import pose_matrix
 
         return pose_matrix(self.latest(PoseStamped, "wrist_pose", after_ns, timeout).pose)
@@ -194,6 +194,7 @@ class Cell:
         """The mounting plane_detector uses (latched on /plane_detector/mounting; a
         mounting_file wins over its parameters there): a Mounting."""
         from geometry_msgs.msg import PoseStamped
+
         from hlrf_geometry.conversions import pose_matrix
         from hlrf_geometry.geometry import GeometryError, Mounting
 

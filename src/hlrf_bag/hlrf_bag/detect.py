@@ -15,9 +15,8 @@ import json
 import math
 from dataclasses import dataclass, field
 
-from hlrf_geometry.geometry import GeometryError, angle_between_normals
-
 from hlrf_common.params import ConfigError
+from hlrf_geometry.geometry import GeometryError, angle_between_normals
 from hlrf_perception import pipeline
 from hlrf_perception.detector_config import DetectorConfig
 from hlrf_perception.estimators import METHODS

@@ -62,7 +62,6 @@ def motion_floor(stops, vmax, amax, settle, scan_period, start=0.0) -> float:
 
 def run_offline(args) -> int:
     from hlrf_geometry.geometry import angle_between_normals
-
     from hlrf_perception.estimators import fit_plane
     from hlrf_sim.paper import paper_sweep
 
@@ -120,7 +119,6 @@ def _sim_params(params_file) -> dict:
 
 def run_graph(args) -> int:
     from hlrf_geometry.geometry import angle_between_normals
-
     from hlrf_interfaces.action import DetectPlane
     from hlrf_perception.sweep import plan_wrist_angles
     from hlrf_sim.sim import SimConfig
@@ -288,7 +286,6 @@ def _measurement_table(r) -> list[str]:
 def run_alignment_phase(args, client, params, log, out) -> int:
     """The Fig. 4 loop: one that converges, one that cannot (Em above θref)."""
     from hlrf_geometry.geometry import angle_between_normals
-
     from hlrf_interfaces.action import AlignPlane
 
     from .graph import Graph, NodeSpec

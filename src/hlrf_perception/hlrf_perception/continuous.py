@@ -54,6 +54,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from hlrf_geometry.geometry import Mounting, Sweep, scans_to_sweep
 
 from .sweep import SweepError, central_beams

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
-from hlrf_geometry.geometry import (
-    quaternion_z_to,
-)
 from sensor_msgs.msg import PointCloud2, PointField
 from visualization_msgs.msg import Marker
 
+from hlrf_geometry.geometry import (
+    quaternion_z_to,
+)
 from hlrf_interfaces.msg import Plane
 
 from .inputs import NS, ScanData, scan_data, stamp_ns  # noqa: F401 - re-exported
@@ -124,3 +124,23 @@ def plane_marker(
     m.scale.z = float(thickness)
     m.color.r, m.color.g, m.color.b, m.color.a = 0.2, 0.6, 1.0, 0.6
     return m
+
+
+def input_diagnostics(node: str, drops: dict, values: dict, stamp):
+    """The DiagnosticArray of a node's checked inputs: WARN once any message was dropped, one
+    value per topic and drop reason (count and the last reason's text) after ``values``."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    st = DiagnosticStatus(name=f"{node}: inputs", hardware_id=node)
+    dropped = sum(c.total for c in drops.values())
+    st.level = DiagnosticStatus.WARN if dropped else DiagnosticStatus.OK
+    st.message = f"{dropped} messages dropped since start" if dropped else "no messages dropped"
+    values = dict(values)
+    for topic, c in drops.items():
+        for k, n in c.counts.items():
+            values[f"/{topic} dropped: {k}"] = f"{n} (last: {c.last[k]})"
+    st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+    arr = DiagnosticArray()
+    arr.header.stamp = stamp
+    arr.status = [st]
+    return arr

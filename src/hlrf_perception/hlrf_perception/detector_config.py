@@ -16,9 +16,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hlrf_geometry.geometry import NOMINAL_MOUNTING, Mounting
-
 from hlrf_common.params import ConfigError, Param, ParamTable
+from hlrf_geometry.geometry import NOMINAL_MOUNTING, Mounting
 
 from .estimators import METHODS
 from .inputs import JointLimits, StampWindow

@@ -8,12 +8,12 @@ from __future__ import annotations
 import time
 
 from geometry_msgs.msg import PoseStamped
-from hlrf_geometry.conversions import pose_matrix
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, LaserScan
 
 from hlrf_common.goals import GoalFailed
 from hlrf_common.waits import PeerLost, WaitTimeout, steady_timer
+from hlrf_geometry.conversions import pose_matrix
 
 from .conversions import scan_data, stamp_ns
 from .inputs import InputGate, Liveness, PoseTrack

@@ -30,6 +30,7 @@ import inspect
 import time
 
 import numpy as np
+
 from hlrf_geometry.geometry import GeometryError, Sweep
 
 from .fit_common import DEFAULT_SIGMA, BeamsRequiredError, finish, split_input  # noqa: F401

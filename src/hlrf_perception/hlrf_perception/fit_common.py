@@ -10,6 +10,7 @@ import math
 import time
 
 import numpy as np
+
 from hlrf_geometry.geometry import (
     GeometryError,
     InsufficientPointsError,

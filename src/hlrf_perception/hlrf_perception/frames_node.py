@@ -19,19 +19,20 @@ from __future__ import annotations
 import sys
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
-from hlrf_geometry.conversions import pose_matrix, transform_msg
-from hlrf_geometry.geometry import homogeneous, quaternion_matrix, quaternion_z_to, rot_z
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from hlrf_common.node_main import HlrfNode
 from hlrf_common.node_main import main as run_node
 from hlrf_common.params import Param, ParamTable
+from hlrf_geometry.conversions import pose_matrix, transform_msg
+from hlrf_geometry.geometry import homogeneous, quaternion_matrix, quaternion_z_to, rot_z
 from hlrf_interfaces.msg import Plane
 from tf2_msgs.msg import TFMessage
 
+from .conversions import input_diagnostics
 from .inputs import DropCounter, StampWindow, check_joint, check_stamp, stamp_ns
 
 TABLE = ParamTable(
@@ -181,21 +182,9 @@ class Frames(HlrfNode):
         self._tf_static.publish(TFMessage(transforms=list(self._static.values())))
 
     def _publish_diagnostics(self) -> None:
-        st = DiagnosticStatus(name="frames: inputs", hardware_id="frames")
-        dropped = sum(c.total for c in self._drops.values())
-        st.level = DiagnosticStatus.WARN if dropped else DiagnosticStatus.OK
-        st.message = (
-            f"{dropped} messages dropped since start" if dropped else "no messages dropped"
-        )
         values = {f"/{k} transforms sent": n for k, n in self._sent.items()}
-        for topic, c in self._drops.items():
-            for k, n in c.counts.items():
-                values[f"/{topic} dropped: {k}"] = f"{n} (last: {c.last[k]})"
-        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [st]
-        self._diag.publish(arr)
+        stamp = self.get_clock().now().to_msg()
+        self._diag.publish(input_diagnostics("frames", self._drops, values, stamp))
 
 
 def main(args=None) -> int:

@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from hlrf_geometry.geometry import GeometryError, Sweep
 
 from .continuous import (

@@ -17,9 +17,8 @@ import math
 import sys
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
-from hlrf_geometry.conversions import plane_msg_in_frame, pose_msg
 from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
@@ -36,12 +35,20 @@ from hlrf_common.waits import (
     WaitError,
     WaitTimeout,
 )
+from hlrf_geometry.conversions import plane_msg_in_frame, pose_msg
 from hlrf_interfaces.action import DetectPlane, MoveWrist
 from hlrf_interfaces.msg import Plane
 
 from . import pipeline
 from .continuous import passive_window
-from .conversions import plane_marker, plane_msg, plane_pose, scan_msg, sweep_cloud
+from .conversions import (
+    input_diagnostics,
+    plane_marker,
+    plane_msg,
+    plane_pose,
+    scan_msg,
+    sweep_cloud,
+)
 from .detect_request import DetectDefaults, GoalError, plan_detection
 from .detector_config import TABLE, DetectorConfig
 from .detector_session import Inputs
@@ -562,25 +569,13 @@ class PlaneDetector(HlrfNode):
     # -- diagnostics ----------------------------------------------------------------------
 
     def _publish_diagnostics(self):
-        st = DiagnosticStatus(name="plane_detector: inputs", hardware_id="plane_detector")
-        dropped = sum(c.total for c in self._drops.values())
-        st.level = DiagnosticStatus.WARN if dropped else DiagnosticStatus.OK
-        st.message = (
-            f"{dropped} messages dropped since start" if dropped else "no messages dropped"
-        )
         values = {
             "goals succeeded": self._goals["succeeded"],
             "goals aborted": self._goals["aborted"],
             "last goal": self._last_outcome,
         }
-        for topic, c in self._drops.items():
-            for k, n in c.counts.items():
-                values[f"/{topic} dropped: {k}"] = f"{n} (last: {c.last[k]})"
-        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [st]
-        self._diag_pub.publish(arr)
+        stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(input_diagnostics("plane_detector", self._drops, values, stamp))
 
 
 def main(args=None) -> int:

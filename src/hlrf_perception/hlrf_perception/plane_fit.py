@@ -10,6 +10,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from hlrf_geometry.geometry import (
     CoincidentPointsError,
     CollinearPointsError,

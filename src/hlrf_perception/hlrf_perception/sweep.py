@@ -8,6 +8,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from hlrf_geometry.geometry import GeometryError, Mounting, Sweep, scans_to_sweep
 
 

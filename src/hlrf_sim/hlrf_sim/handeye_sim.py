@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from hlrf_geometry.geometry import Mounting, wrist_angles
 from hlrf_geometry.handeye_data import HandEyeSweep, check_pose
 

@@ -731,7 +731,6 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
 
     from hlrf_geometry.geometry import PlaneModel
-
     from hlrf_sim.pty_device import PtyDevice, write_atomic
 
     pp = dict(UBG_PP, SCAN=str(a.scan_rpm))

@@ -13,6 +13,7 @@ import threading
 from dataclasses import dataclass
 
 import numpy as np
+
 from hlrf_geometry.geometry import Mounting, homogeneous, rpy_matrix
 
 from .manipulator import AlignResult, ManipulatorModel

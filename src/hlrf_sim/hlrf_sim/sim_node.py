@@ -15,8 +15,6 @@ from dataclasses import fields
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
-from hlrf_geometry.conversions import plane_msg_in_frame, pose_matrix, pose_msg
-from hlrf_geometry.geometry import plane_angle
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, LaserScan
@@ -26,6 +24,8 @@ from hlrf_common.node_main import HlrfNode
 from hlrf_common.node_main import main as run_node
 from hlrf_common.params import ConfigError, Param, ParamTable
 from hlrf_common.waits import Interrupted
+from hlrf_geometry.conversions import plane_msg_in_frame, pose_matrix, pose_msg
+from hlrf_geometry.geometry import plane_angle
 from hlrf_interfaces.action import MoveWrist
 from hlrf_interfaces.msg import Plane
 from hlrf_interfaces.srv import AlignTool, MoveTool

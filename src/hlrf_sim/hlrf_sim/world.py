@@ -39,6 +39,7 @@ import threading
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from hlrf_geometry.geometry import (
     GeometryError,
     Mounting,

@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
 from hlrf_geometry.geometry import (
     rot_z_batch,
 )

@@ -8,6 +8,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
 from hlrf_geometry.geometry import (
     Mounting,
     PlaneModel,

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from hlrf_geometry.geometry import (
     PlaneModel,
     quaternion_matrix,

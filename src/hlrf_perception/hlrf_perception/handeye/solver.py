@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from hlrf_geometry.geometry import (
     Mounting,
     PlaneModel,
