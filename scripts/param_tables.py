@@ -12,6 +12,7 @@ NODES = {
     "sim_node": "hlrf_sim.sim_node",
     "urg_node": "hlrf_driver.urg_node",
     "wrist_node": "hlrf_driver.wrist_node",
+    "frames": "hlrf_perception.frames_node",
 }
 
 
