@@ -8,9 +8,8 @@ from pathlib import Path
 import pytest
 from fresh_services import probe, summary
 
-pytestmark = pytest.mark.graph
 
-
+@pytest.mark.graph
 def test_no_response_is_lost_calling_fresh_servers_the_moment_they_appear(procs, ros):
     """200 fresh participants, each serving a fresh service called as soon as it is ready.
     With rmw's own LOCALHOST set-up this lost 1 response in 200 ("client will not receive
@@ -20,6 +19,7 @@ def test_no_response_is_lost_calling_fresh_servers_the_moment_they_appear(procs,
     assert not r["lost"], summary(r)
 
 
+@pytest.mark.graph
 def test_no_shared_memory_segment_is_opened(procs, ros):
     """Fast DDS's shared-memory transport (whose port health check stalled publishers with the
     GIL held) is not used: no fastrtps_* segment of this run's participants in /dev/shm."""
@@ -31,3 +31,19 @@ def test_no_shared_memory_segment_is_opened(procs, ros):
     new = {p.name for p in Path("/dev/shm").glob("fastrtps_*")} - before
     assert not new, f"shared-memory segments opened: {sorted(new)}"
     assert os.environ["HLRF_DISCOVERY"] == "localhost"
+
+
+@pytest.mark.parametrize("name", ["fastdds_localhost.xml", "fastdds_subnet.xml"])
+def test_the_profiles_are_strict_xml_with_the_measured_settings(name):
+    """Fast DDS's parser forgives what a strict one refuses (a "--" in a comment): both profiles
+    parse strictly, and carry the settings docs/dds.md measured."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(Path(__file__).resolve().parents[1] / "src/hlrf_common/config" / name)
+    ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    writer = root.find("f:data_writer[@is_default_profile='true']", ns)
+    hb = writer.find("f:times/f:heartbeatPeriod", ns)
+    assert (hb.find("f:sec", ns).text, hb.find("f:nanosec", ns).text) == ("0", "100000000")
+    service = root.find("f:data_writer[@profile_name='service']", ns)
+    wait = service.find("f:qos/f:reliability/f:max_blocking_time/f:sec", ns)
+    assert wait.text == "1"

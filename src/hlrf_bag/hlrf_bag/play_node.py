@@ -27,6 +27,10 @@ from .playback import Schedule, playback_qos
 from .record_node import message_class
 
 PUBLISHER_DEPTH = 1000
+# At the end of a play, how long the reliable publishers may wait for every subscriber to
+# acknowledge what was sent (s): the process exits next, and samples still in flight (the tail of
+# a --rate 0 replay) would be lost with it (rosbag2's --wait-for-all-acked does the same).
+ACK_WAIT = 5.0
 
 
 def qos_to_rclpy(q) -> QoSProfile:
@@ -132,7 +136,18 @@ class Player(HlrfNode):
         except Exception as e:  # noqa: BLE001 - reported, and the node stops
             self.error = f"{type(e).__name__}: {e}"
         if not self._stop.is_set():
+            self._wait_for_acks()
             os.kill(os.getpid(), signal.SIGINT)  # done: the life cycle's own clean stop
+
+    def _wait_for_acks(self) -> None:
+        deadline = time.monotonic() + ACK_WAIT
+        for name, pub in self._pubs.items():
+            left = max(0.0, deadline - time.monotonic())
+            if not pub.wait_for_all_acked(Duration(seconds=left)):
+                self.get_logger().warning(
+                    f"{name}: not every subscriber acknowledged the last messages within "
+                    f"{ACK_WAIT:g} s (a slow or gone reliable subscriber)"
+                )
 
     def _play_once(self):
         sched = self.schedule

@@ -22,6 +22,11 @@
     matched before it sends the response (ros2/rmw_fastrtps#704, the profile named "service");
     with 100 ms, 1 response in 200 calls to fresh servers was dropped ("client will not receive
     response"), with 1 s none.
+  * Reliable writers send a heartbeat every 100 ms (Fast DDS: 3 s). Over UDP a burst can lose
+    samples (a replay at rate 0: 200 small messages in 3 ms); the reader asks for them again
+    only after a heartbeat, so the tail came 3 s late, or never when the writer's process
+    exited first: test_play_publishes_everything_at_the_recorded_timing[0.0-0.0] failed 2 of 6
+    runs with 3 s, 0 of 10 with 100 ms (a CI failure, 2026-12-21, lost the last 13 of 100).
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
@@ -67,6 +72,15 @@
       </builtin>
     </rtps>
   </participant>
+
+  <data_writer profile_name="hlrf_default_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod>
+        <sec>0</sec>
+        <nanosec>100000000</nanosec>
+      </heartbeatPeriod>
+    </times>
+  </data_writer>
 
   <data_writer profile_name="service">
     <qos>
