@@ -1,6 +1,6 @@
 """hlrf_bag against the running graph: a sample bag replayed with ``--clock`` into plane_detector
 (use_sim_time) through a passive DetectPlane goal gives the plane ``hlrf_bag detect`` prints for
-it, to 1e-9; a recording of the sim graph agrees with what was published (counts, the planes,
+it, exactly; a recording of the sim graph agrees with what was published (counts, the planes,
 the truth); and play honours --rate, --topics, --start, --loop and --clock."""
 
 from __future__ import annotations
@@ -79,13 +79,13 @@ def test_replay_into_plane_detector_gives_detects_plane(procs, ros, bag, mode):
     assert res.success, res.message
     p = res.plane
     assert p.num_points == row["points"] and res.scans_used == row["scans"], (res.message, row)
-    # Same scans, beams and arithmetic: equal to rounding. (A detector whose clock still read 0
-    # took its times relative to it, ~1.8e9 s with ulp 2.4e-7 s, and came out 5e-9 off in the
-    # normal; times are now relative to the first joint sample and a goal waits for /clock.)
-    tol = 1e-9
-    assert np.max(np.abs(np.array(_vec(p)) - row["normal"])) <= tol
-    assert abs(p.offset - row["offset"]) <= tol
-    assert abs(p.plane_angle - row["plane_angle"]) <= tol
+    # One code path (hlrf_perception.pipeline) makes both from the same scans and joint
+    # samples: the same floats, exactly (6 of 6 runs on 2026-12-21; before the pipeline the
+    # bound was 1e-9). (A detector whose clock still read 0 took its times relative to it,
+    # ~1.8e9 s with ulp 2.4e-7 s, and came out 5e-9 off; times are relative to the first joint
+    # sample and a goal waits for /clock.)
+    assert _vec(p) == row["normal"], (_vec(p), row["normal"])
+    assert p.offset == row["offset"] and p.plane_angle == row["plane_angle"]
     ros.wait_for(lambda: not play.alive(), 60, "the replay to end")
     assert play.proc.returncode == 0, play.output()
 
