@@ -31,13 +31,9 @@ class CellError(RuntimeError):
 
 
 def latched_qos():
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from hlrf_common.node_main import LATCHED
 
-    return QoSProfile(
-        depth=1,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
-        reliability=ReliabilityPolicy.RELIABLE,
-    )
+    return LATCHED
 
 
 class Cell:

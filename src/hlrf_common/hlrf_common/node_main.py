@@ -26,12 +26,21 @@ from typing import Callable
 import rclpy
 from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from .goals import GoalServer
 from .params import ConfigError, ParamTable
 from .ros_params import NodeParams
 from .waits import Waits
+
+# The QoS of a latched topic (a result or a fact a late subscriber must get: the last plane, the
+# mounting, the sim's truth, tf2's /tf_static): reliable, transient local, the last message.
+LATCHED = QoSProfile(
+    depth=1,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    reliability=ReliabilityPolicy.RELIABLE,
+)
 
 # After the last goal ended: time for its result response (a done-callback task) to be sent.
 RESULT_LINGER = 0.25

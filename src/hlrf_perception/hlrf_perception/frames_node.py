@@ -21,10 +21,10 @@ import sys
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from hlrf_common.node_main import HlrfNode
+from hlrf_common.node_main import LATCHED, HlrfNode
 from hlrf_common.node_main import main as run_node
 from hlrf_common.params import Param, ParamTable
 from hlrf_geometry.conversions import pose_matrix, transform_msg
@@ -62,12 +62,7 @@ TABLE = ParamTable(
 )
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 # tf2's static broadcaster QoS: one latched message holding every static transform.
-TF_STATIC_QOS = QoSProfile(
-    depth=1,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-    reliability=ReliabilityPolicy.RELIABLE,
-)
-LATCHED = TF_STATIC_QOS
+TF_STATIC_QOS = LATCHED
 
 
 class Frames(HlrfNode):

@@ -20,13 +20,13 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.action import ActionClient
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker
 
 from hlrf_common.goals import GoalFailed
-from hlrf_common.node_main import HlrfNode
+from hlrf_common.node_main import LATCHED, HlrfNode
 from hlrf_common.node_main import main as run_node
 from hlrf_common.params import ConfigError
 from hlrf_common.waits import (
@@ -60,11 +60,6 @@ INPUT_QOS = QoSProfile(
     depth=100,
     history=HistoryPolicy.KEEP_LAST,
     reliability=ReliabilityPolicy.BEST_EFFORT,
-)
-LATCHED = QoSProfile(
-    depth=1,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-    reliability=ReliabilityPolicy.RELIABLE,
 )
 # A MoveWrist goal whose goal response has not come within this (s) is sent once more.
 GOAL_RESEND_AFTER = 2.0

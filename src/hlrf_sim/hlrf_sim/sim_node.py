@@ -16,11 +16,10 @@ from dataclasses import fields
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 from rclpy.duration import Duration
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, LaserScan
 
 from hlrf_common.goals import GoalFailed
-from hlrf_common.node_main import HlrfNode
+from hlrf_common.node_main import LATCHED, HlrfNode
 from hlrf_common.node_main import main as run_node
 from hlrf_common.params import ConfigError, Param, ParamTable
 from hlrf_common.waits import Interrupted
@@ -292,11 +291,7 @@ class SimNode(HlrfNode):
 
     # -- both modes: the manipulator and the ground truth --------------------------------------
     def _start_common(self):
-        latched = QoSProfile(
-            depth=1,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL,
-            reliability=ReliabilityPolicy.RELIABLE,
-        )
+        latched = LATCHED
         self.plane_pub = self.create_publisher(Plane, "sim/plane", latched)
         self.plane_base_pub = self.create_publisher(Plane, "sim/plane_base", latched)
         self.pose_pub = self.create_publisher(PoseStamped, "wrist_pose", 10)
