@@ -36,7 +36,9 @@ def _claim_domain_id() -> int:
 
 
 def pytest_configure(config):
-    if "HLRF_TEST_DOMAIN_ID" not in os.environ:
+    # Each pytest-xdist worker (make test runs two) gets a domain of its own: the workers inherit
+    # the controller's environment, and two graphs on one domain would see each other's topics.
+    if "HLRF_TEST_DOMAIN_ID" not in os.environ or "PYTEST_XDIST_WORKER" in os.environ:
         os.environ["HLRF_TEST_DOMAIN_ID"] = str(_claim_domain_id())
     os.environ["ROS_DOMAIN_ID"] = os.environ["HLRF_TEST_DOMAIN_ID"]
     dds.apply("localhost")  # hlrf's Fast DDS profile, discovery on this host (docs/dds.md)
