@@ -43,15 +43,36 @@ def test_sim_graph_starts_and_stops_cleanly(procs, ros):
     )
 
 
-def test_serial_sim_graph_detects_through_the_real_drivers(procs, ros):
+@pytest.mark.parametrize("managed", [False, True], ids=["autostart", "managed"])
+def test_serial_sim_graph_detects_through_the_real_drivers(procs, ros, managed):
+    """Both ways the drivers come up: by themselves (autostart) and with --managed, where
+    bringup configures and activates them in order over their lifecycle services."""
     from sensor_msgs.msg import LaserScan
 
-    b = procs.node("hlrf_bringup", "bringup", "--graph", "serial-sim")
+    from hlrf_common.managed import LifecycleClient
+
+    b = procs.node(
+        "hlrf_bringup", "bringup", "--graph", "serial-sim", *(["--managed"] if managed else [])
+    )
     ros.wait_for_nodes(
         {"sim_node", "urg_node", "wrist_node", "plane_detector", "alignment_server"},
         timeout=40.0,
         procs=procs,
     )
+    lc = LifecycleClient(ros.ec, ros.node)
+    if managed:
+        steps = [
+            "urg_node: configure -> inactive",
+            "urg_node: activate -> active",
+            "wrist_node: configure -> inactive",
+            "wrist_node: activate -> active",
+        ]
+        ros.wait_for(lambda: steps[-1] in b.output(), 30.0, "bringup activating the drivers")
+        out = b.output()
+        assert [out.index(f"[bringup] {s}") for s in steps] == sorted(
+            out.index(f"[bringup] {s}") for s in steps
+        ), out
+    assert lc.state("urg_node") == lc.state("wrist_node") == "active"
     scans = []
     ros.node.create_subscription(LaserScan, "scan", scans.append, 10)
     ros.wait_for(lambda: scans, 20.0, "/scan from urg_node")

@@ -20,7 +20,7 @@ TICK = 2 * math.pi / 4096
 class Wrist:
     """The emulator runner, wrist_node, and a client on the test's ROS node."""
 
-    def __init__(self, procs, ros, tmp_path, emu_args=(), **params):
+    def __init__(self, procs, ros, tmp_path, emu_args=(), wait_data=True, **params):
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.action import ActionClient
         from sensor_msgs.msg import JointState
@@ -61,7 +61,8 @@ class Wrist:
         self.client = ActionClient(ros.node, MoveWrist, "move_wrist")
         ros.wait_for_nodes({"wrist_node"}, procs=procs)
         assert self.client.wait_for_server(timeout_sec=20.0), procs.logs()
-        ros.wait_for(lambda: self.joint_states, 20.0, "a JointState from wrist_node")
+        if wait_data:
+            ros.wait_for(lambda: self.joint_states, 20.0, "a JointState from wrist_node")
 
     def _on_joint_state(self, msg):
         with self._lock:

@@ -181,7 +181,7 @@ class Player(HlrfNode):
         finally:
             self.elapsed += time.monotonic() - t0
 
-    def on_shutdown(self):
+    def on_stop(self):
         self._stop.set()
 
     def close(self):

@@ -113,7 +113,7 @@ class Recorder(HlrfNode):
         os.kill(os.getpid(), signal.SIGINT)  # the life cycle's own clean stop
 
     def _discover(self):
-        if self._closed or self._stopping:  # (on_shutdown dropped the subscriptions)
+        if self._closed or self._stopping:  # (on_stop dropped the subscriptions)
             return
         log = self.get_logger()
         for name, types in self.get_topic_names_and_types():
@@ -158,7 +158,7 @@ class Recorder(HlrfNode):
         if not self._closed:
             self.writer.flush_chunk(older_than=self.chunk_interval)
 
-    def on_shutdown(self):
+    def on_stop(self):
         self._stopping = True
         for sub in self._subs.values():
             self.destroy_subscription(sub)

@@ -11,6 +11,10 @@ node dies the others are stopped too and the exit code says so.
     bringup --graph serial-sim  # the real drivers (urg_node, wrist_node) against the sim's
                                 # emulated SCIP 2.0 sensor and Dynamixel servo on pseudo-terminals
     bringup --params my.yaml    # your parameter file instead of the package's
+    bringup --graph hardware --managed
+                                # the drivers (managed nodes) start unconfigured; bringup
+                                # configures and activates urg_node, then wrist_node, and stops
+                                # the graph if a transition fails
 """
 
 from __future__ import annotations
@@ -48,6 +52,47 @@ GRAPHS = {
     ),
     "serial-sim": (),  # built by start_serial_sim(): the device paths are known only at run time
 }
+
+# The managed (lifecycle) nodes, in the order --managed brings them up.
+MANAGED = ("urg_node", "wrist_node")
+
+
+def managed_specs(specs):
+    """``specs`` with the drivers told not to configure themselves (``autostart:=false``)."""
+    return tuple(
+        NodeSpec(s.package, s.executable, (*s.ros_args, "-p", "autostart:=false"))
+        if s.executable in MANAGED
+        else s
+        for s in specs
+    )
+
+
+def bring_up_managed(names, log=sys.stderr, timeout: float = 15.0) -> None:
+    """configure, then activate, each managed node of ``names`` in order, from a client node of
+    this process (its own context, gone afterwards). LifecycleError or ClientTimeout says which
+    node and transition failed."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from hlrf_common import dds
+    from hlrf_common.client import ExecutorThread
+    from hlrf_common.managed import LifecycleClient
+
+    dds.apply()  # (this client on the graph's DDS set-up)
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("hlrf_bringup_manager", context=context)
+    ec = ExecutorThread(node, context=context)
+    try:
+        LifecycleClient(ec, node).bring_up(
+            [n for n in MANAGED if n in names],
+            log=lambda t: print(f"[bringup] {t}", file=log, flush=True),
+            timeout=timeout,
+        )
+    finally:
+        ec.close()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
 
 
 def package_share(package: str) -> Path:
@@ -193,7 +238,9 @@ class Graph:
         return False
 
 
-def start_serial_sim(graph: Graph, device_file: Path, timeout: float = 30.0) -> dict:
+def start_serial_sim(
+    graph: Graph, device_file: Path, timeout: float = 30.0, managed: bool = False
+) -> dict:
     """sim_node in serial mode, then the real drivers on the pty paths it writes to device_file."""
     import json
 
@@ -211,15 +258,14 @@ def start_serial_sim(graph: Graph, device_file: Path, timeout: float = 30.0) -> 
             raise RuntimeError(f"sim_node did not write {device_file} within {timeout:.0f} s")
         time.sleep(0.05)
     paths = json.loads(device_file.read_text())
-    graph.launch(
-        [
-            NodeSpec("hlrf_driver", "urg_node", ("-p", f"serial_port:={paths['lrf']}")),
-            NodeSpec("hlrf_driver", "wrist_node", ("-p", f"port:={paths['wrist']}")),
-            NodeSpec("hlrf_perception", "plane_detector"),
-            NodeSpec("hlrf_alignment", "alignment_server"),
-            NodeSpec("hlrf_perception", "frames"),
-        ]
+    specs = (
+        NodeSpec("hlrf_driver", "urg_node", ("-p", f"serial_port:={paths['lrf']}")),
+        NodeSpec("hlrf_driver", "wrist_node", ("-p", f"port:={paths['wrist']}")),
+        NodeSpec("hlrf_perception", "plane_detector"),
+        NodeSpec("hlrf_alignment", "alignment_server"),
+        NodeSpec("hlrf_perception", "frames"),
     )
+    graph.launch(managed_specs(specs) if managed else specs)
     return paths
 
 
@@ -244,6 +290,12 @@ def main(argv=None) -> int:
         metavar="NODE",
         help="start only these nodes of the graph (a partial graph, e.g. the drivers on the "
         "cell's computer and the rest elsewhere; see README 'Across machines')",
+    )
+    ap.add_argument(
+        "--managed",
+        action="store_true",
+        help="start the drivers (urg_node, wrist_node: lifecycle nodes) unconfigured and "
+        "configure and activate them in order; stop the graph if a transition fails",
     )
     args, ros_args = ap.parse_known_args(argv)
     params = args.params or default_params(args.graph)
@@ -274,6 +326,8 @@ def main(argv=None) -> int:
 
     env = dict(os.environ)
     dds.apply(environ=env)  # hlrf's Fast DDS profile for every node (docs/dds.md)
+    if args.managed:
+        specs = managed_specs(specs)
     graph = Graph(specs, params, ros_args, env=env)
     code = 0
     scratch = None
@@ -282,7 +336,7 @@ def main(argv=None) -> int:
             import tempfile
 
             scratch = Path(tempfile.mkdtemp(prefix="hlrf-"))
-            paths = start_serial_sim(graph, scratch / "devices.json")
+            paths = start_serial_sim(graph, scratch / "devices.json", managed=args.managed)
             print(
                 f"[bringup] emulated LRF on {paths['lrf']}, wrist servo on {paths['wrist']} "
                 f"(devices file {scratch / 'devices.json'}, removed at exit)",
@@ -291,6 +345,14 @@ def main(argv=None) -> int:
             )
         else:
             graph.start()
+        if args.managed:
+            names = {s.executable for s, _p in graph.procs}
+            try:
+                bring_up_managed(names)
+            except Exception as e:  # noqa: BLE001 - LifecycleError, ClientTimeout: say which
+                print(f"[bringup] --managed: {e}; stopping the graph", file=sys.stderr, flush=True)
+                code = 1
+                stop["sig"] = "lifecycle"
         while stop["sig"] is None:
             dead = graph.dead()
             if dead:

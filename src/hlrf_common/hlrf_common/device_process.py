@@ -266,6 +266,7 @@ class DeviceProcess:
             except Exception:  # noqa: BLE001 - the node is being destroyed
                 pass
 
+        on_events.guard = guard  # for the owner to destroy with the process (a re-configure)
         return on_events
 
 

@@ -238,9 +238,14 @@ class GoalServer:
     def shutdown(self, reason: str) -> None:
         """Refuse new goals and interrupt the running ones with ``reason``."""
         self._closing, self._closing_reason = True, reason
+        self.interrupt_all("shutdown", reason)
+
+    def interrupt_all(self, kind: str, reason: str) -> None:
+        """Interrupt the running goals (they end aborted with ``reason``, error ``kind``); new
+        goals are still taken (a managed node refuses them itself while inactive)."""
         for g in list(self._goals.values()):
             if not g.done:
-                g.scope.interrupt(Interrupted("shutdown", reason))
+                g.scope.interrupt(Interrupted(kind, reason))
 
     def destroy(self) -> None:
         self.server.destroy()

@@ -31,9 +31,9 @@ class NodeDevice:
         self.last_exit = ""
         self._timer = None
         self._closing = False
-        self.process = DeviceProcess(
-            target, make_args(), DeviceProcess.deliver_to(node, self._handle), name=name
-        ).start()
+        deliver = DeviceProcess.deliver_to(node, self._handle)
+        self._guard = deliver.guard
+        self.process = DeviceProcess(target, make_args(), deliver, name=name).start()
 
     @property
     def pid(self):
@@ -56,6 +56,13 @@ class NodeDevice:
             self.node.destroy_timer(self._timer)
             self._timer = None
         self.process.close(timeout)
+        if self._guard is not None:
+            # (a managed node opens a new device at every configure: no guard left behind)
+            try:
+                self.node.destroy_guard_condition(self._guard)
+            except Exception:  # noqa: BLE001 - the node is being destroyed
+                pass
+            self._guard = None
 
     def _handle(self, events) -> None:
         log = self.node.get_logger()

@@ -48,7 +48,7 @@ RESULT_LINGER = 0.25
 
 class HlrfNode(Node):
     """A node with a parameter table (``self.p``), waits (``self.waits``) and goal servers that
-    the life cycle drains on shutdown. Subclasses override :meth:`on_shutdown` (stop hardware,
+    the life cycle drains on shutdown. Subclasses override :meth:`on_stop` (stop hardware,
     in the executor thread, while ROS still runs) and :meth:`close` (release devices after the
     executor stopped)."""
 
@@ -77,11 +77,11 @@ class HlrfNode(Node):
         for gs in self._goal_servers:
             gs.shutdown(reason)
         try:
-            self.on_shutdown()
+            self.on_stop()
         except Exception as e:  # noqa: BLE001 - log it; the shutdown must go on
             self.get_logger().error(f"shutdown step failed: {type(e).__name__}: {e}")
 
-    def on_shutdown(self) -> None:
+    def on_stop(self) -> None:
         """Stop what moves (executor thread, ROS still up)."""
 
     @property

@@ -6,10 +6,16 @@ its own (:mod:`hlrf_driver.urg_process`): rclpy keeps the GIL in ``publish``, an
 Fast DDS write must delay scans, never leave a gap in their stamps (docs/dds.md). Each scan
 arrives here in order and is published by :meth:`UrgNode._publish`. See docs/driver_urg.md.
 
+A managed (lifecycle) node (:mod:`hlrf_common.managed`): configure starts the driver process
+(it opens the port, checks the sensor and keeps reconnecting), activate publishes the scans,
+deactivate stops publishing them (the sensor keeps streaming, so activate is immediate),
+cleanup stops the stream (QT) and closes the port. ``autostart`` (default true) does configure
+and activate at start.
+
 Topics: ``scan`` (LaserScan, reliable, depth 80: 2 s), ``/diagnostics`` (DiagnosticArray, 1 Hz).
 Parameters: those urg_node users know (serial_port, serial_baud, laser_frame_id, angle_min,
 angle_max, cluster, skip, publish_intensity, calibrate_time, time_offset) plus
-``reconnect_delay_max``.
+``reconnect_delay_max`` and ``autostart``.
 """
 
 from __future__ import annotations
@@ -25,8 +31,8 @@ from sensor_msgs.msg import LaserScan
 
 from hlrf_common.device_process import DeviceProcessError
 from hlrf_common.faults import publish_blocker
+from hlrf_common.managed import AUTOSTART, ManagedNode
 from hlrf_common.node_device import NodeDevice
-from hlrf_common.node_main import HlrfNode
 from hlrf_common.node_main import main as run_node
 from hlrf_common.params import Param, ParamTable
 from hlrf_driver.urg import BAUD_RATES, STAT_OK, ScanOut, UrgConfig, UrgStats
@@ -109,6 +115,7 @@ TABLE = ParamTable(
             lo=0.25,
             hi=60.0,
         ),
+        AUTOSTART,
     ],
     checks=[_angles_in_order],
 )
@@ -123,10 +130,9 @@ SCAN_DEPTH = 80  # 2 s at 40 Hz: a burst sent after a write that blocked reaches
 RESTART_DELAY = 1.0  # s before a driver process that died is started again
 
 
-class UrgNode(HlrfNode):
+class UrgNode(ManagedNode):
     def __init__(self, **kwargs):
         super().__init__("urg_node", TABLE, **kwargs)
-        v = self.p.values
         self.scan_pub = self.create_publisher(LaserScan, "scan", SCAN_DEPTH)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._frame_id = v["laser_frame_id"]
@@ -135,6 +141,15 @@ class UrgNode(HlrfNode):
         self._geometry = None
         self._skew = 0.0
         self._block = publish_blocker("scan")  # tests only (hlrf_common.faults)
+        self._device: NodeDevice | None = None
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.autostart()
+
+    # -- the lifecycle (hlrf_common.managed) ---------------------------------------------------
+
+    def open_device(self) -> None:
+        """configure: the driver process starts; it opens the port and keeps reconnecting."""
+        self._stats = UrgStats()
         self._device = NodeDevice(
             self,
             "hlrf_driver.urg_process:serve",
@@ -143,10 +158,18 @@ class UrgNode(HlrfNode):
             "driver",
             restart_delay=RESTART_DELAY,
         )
-        self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
-            f"urg_node: opening {v['serial_port']} (I/O in process {self._device.pid})"
+            f"urg_node: opening {self.p.serial_port} (I/O in process {self._device.pid})"
         )
+
+    def close_device(self) -> None:
+        """cleanup and exit: the driver process stops the stream (QT), closes the port, ends."""
+        device, self._device = self._device, None
+        if device is not None:
+            device.close(timeout=6.0)
+            self._stats.connected = False
+            self._stats.state = "closed"
+            self.get_logger().info("urg_node: stopped (QT sent, port closed)")
 
     # -- parameters --------------------------------------------------------------------------
 
@@ -171,6 +194,8 @@ class UrgNode(HlrfNode):
         v = self.p.values
         self._frame_id = v["laser_frame_id"]
         restart = bool(changed & _RESTART)
+        if self._device is None:
+            return  # (not configured: the next configure reads the new values)
         if restart:
             self.get_logger().info(
                 f"parameters {sorted(changed & _RESTART)} changed: restarting the scan stream"
@@ -223,7 +248,7 @@ class UrgNode(HlrfNode):
         m.ranges = array.array("f", s.ranges.tobytes())
         if s.intensities is not None:
             m.intensities = array.array("f", s.intensities.tobytes())
-        if not self._stopping:
+        if self.active and not self._stopping:
             if self._block is not None:
                 self._block()
             try:
@@ -242,7 +267,12 @@ class UrgNode(HlrfNode):
             hardware_id=vv.get("SERI", self.p.serial_port),
         )
         stat_text = st.info.get("STAT", "")
-        if not st.connected:
+        if not self.configured:
+            hw.level, hw.message = (
+                DiagnosticStatus.WARN,
+                f"{self.lifecycle_state()} (lifecycle): port closed",
+            )
+        elif not st.connected:
             hw.level, hw.message = (
                 DiagnosticStatus.ERROR,
                 f"{st.state}: {st.last_error or 'no sensor'}",
@@ -257,6 +287,7 @@ class UrgNode(HlrfNode):
         else:
             hw.level, hw.message = DiagnosticStatus.OK, "streaming"
         kv = {
+            "lifecycle state": self.lifecycle_state(),
             "state": st.state,
             "port": self.p.serial_port,
             "vendor": vv.get("VEND", ""),
@@ -281,8 +312,8 @@ class UrgNode(HlrfNode):
             "clock offset [s]": f"{st.clock_offset:.6f}",
             "clock skew [ppm]": f"{self._skew * 1e6:.1f}",
             "latency [s]": f"{st.latency:.6f}",
-            "driver process": self._device.status(),
-            "driver process restarts": self._device.exits,
+            "driver process": self._device.status() if self._device else "not started",
+            "driver process restarts": self._device.exits if self._device else 0,
         }
         hw.values = [KeyValue(key=k, value=str(v)) for k, v in kv.items()]
         freq = DiagnosticStatus(name="urg_node: Laser Scan", hardware_id=hw.hardware_id)
@@ -292,7 +323,12 @@ class UrgNode(HlrfNode):
             KeyValue(key="expected rate [Hz]", value=f"{expected:.2f}"),
             KeyValue(key="dropped scans", value=str(st.dropped)),
         ]
-        if not st.connected or g is None:
+        if not self.active:
+            freq.level, freq.message = (
+                DiagnosticStatus.WARN,
+                f"{self.lifecycle_state()} (lifecycle): no scans published",
+            )
+        elif not st.connected or g is None:
             freq.level, freq.message = DiagnosticStatus.ERROR, "no scans"
         elif abs(st.rate - expected) > 0.1 * expected:
             freq.level, freq.message = (
@@ -308,16 +344,14 @@ class UrgNode(HlrfNode):
 
     # -- shutdown ----------------------------------------------------------------------------
 
-    def on_shutdown(self) -> None:
+    def on_stop(self) -> None:
         """No more scans published (close() stops the driver process)."""
         self._stopping = True
 
     def close(self) -> None:
-        """After the executor stopped: the driver process stops the stream (QT), closes the
-        port and ends."""
+        """After the executor stopped: the device closed (close_device), in any state."""
         self._stopping = True
-        self._device.close(timeout=6.0)
-        self.get_logger().info("urg_node: stopped (QT sent, port closed)")
+        super().close()
 
 
 def main(args=None) -> int:

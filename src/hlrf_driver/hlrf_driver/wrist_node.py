@@ -12,8 +12,14 @@ A MoveWrist goal is a coroutine (GoalServer, policy "preempt": a new goal takes 
 the running one) that writes the profile and the goal (commands run in the child between polls),
 then awaits fresh samples (``waits.until``) and judges each: reached, stalled, timed out,
 hardware error, communication lost. Cancel holds the servo where it is (goal := present
-position); so does a shutdown (``on_shutdown``, while ROS still runs, so the client gets its
+position); so does a shutdown (``on_stop``, while ROS still runs, so the client gets its
 aborted result); ``close()`` turns torque off and closes the port after the executor stopped.
+
+A managed (lifecycle) node (:mod:`hlrf_common.managed`): configure starts the servo process
+(it opens the port, pings and reads the servo, and keeps reconnecting), activate publishes
+joint states and accepts MoveWrist goals, deactivate holds the servo (a running goal ends
+aborted, "wrist_node was deactivated") and stops publishing, cleanup turns torque off and
+closes the port. ``autostart`` (default true) does configure and activate at start.
 See docs/driver_wrist.md.
 """
 
@@ -30,8 +36,8 @@ from sensor_msgs.msg import JointState
 from hlrf_common.device_process import DeviceProcessError
 from hlrf_common.faults import publish_blocker
 from hlrf_common.goals import GoalFailed
+from hlrf_common.managed import AUTOSTART, ManagedNode
 from hlrf_common.node_device import NodeDevice
-from hlrf_common.node_main import HlrfNode
 from hlrf_common.node_main import main as run_node
 from hlrf_common.params import Param, ParamTable
 from hlrf_common.waits import Interrupted, WaitTimeout
@@ -144,12 +150,13 @@ TABLE = ParamTable(
         ),
         _pos("publish_rate", 50.0, "JointState rate (Hz, > 0)", read_only=True),
         Param("joint_name", "wrist_joint", "JointState joint name", nonempty=True, read_only=True),
+        AUTOSTART,
     ],
     checks=[_limits_in_order],
 )
 
 
-class WristNode(HlrfNode):
+class WristNode(ManagedNode):
     def __init__(self, **kwargs):
         super().__init__("wrist_node", TABLE, **kwargs)
         p = self.p
@@ -164,7 +171,7 @@ class WristNode(HlrfNode):
         self._reconnects = 0
         self._hw_error = 0
         self._torque = False
-        self._held_at: Optional[float] = None  # rad, where on_shutdown held the servo
+        self._held_at: Optional[float] = None  # rad, where on_stop held the servo
         self._transactions = 0
         self._comm_errors = 0
         self._slow_publishes = 0
@@ -177,6 +184,18 @@ class WristNode(HlrfNode):
         # subscriber whole (with 10, a 0.5 s block lost samples from the history).
         self._joint_pub = self.create_publisher(JointState, "joint_states", JOINT_STATES_DEPTH)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self._device: Optional[NodeDevice] = None
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.move = self.goal_server(MoveWrist, "move_wrist", self._run_move, policy="preempt")
+        self.autostart()
+
+    # -- the lifecycle (hlrf_common.managed) ---------------------------------------------------
+
+    def open_device(self) -> None:
+        """configure: the servo process starts; it opens the port, reads the servo and keeps
+        reconnecting."""
+        p = self.p
+        self._identity, self._connected, self._state = None, False, None
         self._device = NodeDevice(
             self,
             "hlrf_driver.servo_process:serve",
@@ -186,13 +205,30 @@ class WristNode(HlrfNode):
             after_events=self.waits.notify,  # a move judges every sample, notices a lost servo
             restart_delay=RESTART_DELAY,
         )
-        self.create_timer(1.0, self._publish_diagnostics)
-        self.move = self.goal_server(MoveWrist, "move_wrist", self._run_move, policy="preempt")
         self.get_logger().info(
             f"servo id {p.id} on {p.port} at {p.baud} baud (I/O in process "
             f"{self._device.pid}); joint '{p.joint_name}' limits "
             f"[{p.lower_limit:.4f}, {p.upper_limit:.4f}] rad, speed {p.speed} rad/s"
         )
+
+    def on_deactivated(self) -> None:
+        """deactivate: the servo held where it is (torque stays on: the wrist does not drop)."""
+        self._hold()
+
+    def close_device(self) -> None:
+        """cleanup and exit: torque off, port closed, the servo process ended."""
+        if self._device is None:
+            return
+        try:
+            if self._servo("release"):
+                self._torque = False
+                self.get_logger().info("torque off")
+        except (ServoCommError, ServoPacketError) as e:
+            self.get_logger().error(f"could not turn torque off: {e}")
+        finally:
+            device, self._device = self._device, None
+            self._connected = False
+            device.close()
 
     def _servo_config(self) -> ServoConfig:
         p = self.p
@@ -211,7 +247,7 @@ class WristNode(HlrfNode):
 
     def on_params_changed(self, changed: set) -> None:
         """speed, acceleration and comm_timeout also hold for the next connect."""
-        if changed & {"speed", "acceleration", "comm_timeout"}:
+        if changed & {"speed", "acceleration", "comm_timeout"} and self._device is not None:
             p = self.p
             try:
                 self._servo(
@@ -227,6 +263,8 @@ class WristNode(HlrfNode):
 
     def _servo(self, name: str, *args, **kwargs):
         """A command run in the servo process; ServoCommError when that process is gone."""
+        if self._device is None:
+            raise ServoCommError(f"{self.get_name()} is {self.lifecycle_state()}: port closed")
         try:
             return self._device.call(name, *args, timeout=COMMAND_TIMEOUT, **kwargs)
         except DeviceProcessError as e:
@@ -289,6 +327,8 @@ class WristNode(HlrfNode):
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(wall_ns), 1_000_000_000)
         msg.position = [st.position]
         msg.velocity = [st.velocity]
+        if not self.active:
+            return  # (inactive: sampled for the diagnostics, not published)
         t0 = time.monotonic()
         if self._block is not None:
             self._block()
@@ -312,10 +352,20 @@ class WristNode(HlrfNode):
         s = DiagnosticStatus()
         s.name = f"{self.get_name()}: wrist servo"
         s.hardware_id = f"dynamixel id {p.id} on {p.port}"
-        if not self.comm_ok():
+        if not self.configured:
+            s.level, s.message = (
+                DiagnosticStatus.WARN,
+                f"{self.lifecycle_state()} (lifecycle): port closed",
+            )
+        elif not self.comm_ok():
             s.level, s.message = (
                 DiagnosticStatus.ERROR,
                 f"communication lost: {self._last_error or 'not connected'}",
+            )
+        elif not self.active:
+            s.level, s.message = (
+                DiagnosticStatus.WARN,
+                f"{self.lifecycle_state()} (lifecycle): no joint states, no goals",
             )
         elif self._hw_error:
             s.level, s.message = (
@@ -327,6 +377,7 @@ class WristNode(HlrfNode):
         ident = self._identity
         st = self._state
         values = {
+            "lifecycle state": self.lifecycle_state(),
             "port": p.port,
             "baud": p.baud,
             "id": p.id,
@@ -339,8 +390,8 @@ class WristNode(HlrfNode):
             "comm errors": self._comm_errors,
             "transactions": self._transactions,
             "reconnects": self._reconnects,
-            "servo process": self._device.status(),
-            "servo process restarts": self._device.exits,
+            "servo process": self._device.status() if self._device else "not started",
+            "servo process restarts": self._device.exits if self._device else 0,
             f"joint state writes over {SLOW_PUBLISH * 1000:.0f} ms": self._slow_publishes,
             "slowest joint state write (ms)": f"{self._slowest_publish * 1000:.1f}",
             **{
@@ -408,7 +459,7 @@ class WristNode(HlrfNode):
         req = goal_handle.request
         target, vmax = float(req.position), float(req.max_velocity)
         self.move.set_partial(goal_handle, position=self._position())
-        reason = self._limit_error(target) or self._velocity_error(vmax)
+        reason = self.inactive_reason() or self._limit_error(target) or self._velocity_error(vmax)
         if reason:
             raise GoalFailed(f"rejected: {reason}")
         if not self.comm_ok():
@@ -510,7 +561,7 @@ class WristNode(HlrfNode):
     async def _interrupted(self, goal_handle, e: Interrupted) -> Interrupted:
         """The exception a goal ends with when it was interrupted: preempted (the newer goal
         takes the wrist over from here), canceled (held where it is; reported where it came to
-        rest), or the node shutting down (on_shutdown already held it)."""
+        rest), or the node shutting down (on_stop already held it)."""
         if e.kind == "preempted":
             return e
         if e.kind == "canceled":
@@ -538,9 +589,11 @@ class WristNode(HlrfNode):
 
     # -- shutdown -----------------------------------------------------------------------------
 
-    def on_shutdown(self) -> None:
+    def on_stop(self) -> None:
         """Executor thread, ROS still up: hold the servo where it is (a running goal then ends
         aborted with "wrist_node is shutting down")."""
+        if self._device is None:
+            return  # (not configured: nothing moves)
         try:
             self._held_at = self._servo("shutdown")  # also: no more reconnects
             if self._held_at is not None:
@@ -549,15 +602,9 @@ class WristNode(HlrfNode):
             self.get_logger().error(f"could not hold the servo: {e}")
 
     def close(self) -> None:
-        """After the executor stopped: torque off, port closed, the servo process ended."""
-        try:
-            if self._servo("release"):
-                self._torque = False
-                self.get_logger().info("torque off")
-        except (ServoCommError, ServoPacketError) as e:
-            self.get_logger().error(f"could not turn torque off: {e}")
-        finally:
-            self._device.close()
+        """After the executor stopped: torque off, port closed, the servo process ended
+        (close_device), in any state."""
+        super().close()
 
 
 def main(args=None) -> int:

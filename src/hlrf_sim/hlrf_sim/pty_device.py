@@ -170,6 +170,30 @@ class PtyDevice:
     def connected(self) -> bool:
         return self._master is not None
 
+    def host_pids(self) -> list:
+        """The processes other than this one that hold the slave open (from ``/proc/*/fd``):
+        how the device sees a host open and release its port (a driver's configure and
+        cleanup). Not for a hot path: it reads every process's descriptors."""
+        path = self._path
+        if path is None:
+            return []
+        me, pids = os.getpid(), []
+        for d in os.listdir("/proc"):
+            if not d.isdigit() or int(d) == me:
+                continue
+            try:
+                fds = os.listdir(f"/proc/{d}/fd")
+            except OSError:
+                continue  # gone, or not ours to read
+            for fd in fds:
+                try:
+                    if os.readlink(f"/proc/{d}/fd/{fd}") == path:
+                        pids.append(int(d))
+                        break
+                except OSError:
+                    continue
+        return sorted(pids)
+
     def start(self) -> "PtyDevice":
         if self._closed:
             raise RuntimeError("PtyDevice is closed")

@@ -495,7 +495,7 @@ class SimNode(HlrfNode):
             what = "canceled" if e.kind == "canceled" else str(e)
             raise Interrupted(e.kind, f"{what}: the wrist stopped at {pos:.6f} rad") from None
 
-    def on_shutdown(self):
+    def on_stop(self):
         if self.mode == "topics":
             self.sim.wrist.stop(self.now())  # never leave the wrist moving
 

@@ -1,0 +1,122 @@
+"""The drivers as managed (lifecycle) nodes (hlrf_common.managed), in separate processes against
+the emulated devices: urg_node and wrist_node driven through configure -> activate ->
+deactivate -> cleanup -> configure -> activate over their standard lifecycle services, with
+the devices' view of the port (the emulators log who holds it open) and the data on the wire
+checked in every state."""
+
+import re
+import time
+
+import pytest
+
+from hlrf_common.managed import LifecycleClient, LifecycleError
+from test_urg_node import Urg
+from test_wrist_node import Wrist, _status_names
+
+pytestmark = pytest.mark.graph
+
+QUIET = 1.0  # s without data that shows a node publishes nothing (urg: 40 Hz, wrist: 50 Hz)
+SETTLE = 0.3  # s for messages sent before a transition returned to arrive
+
+
+def _quiet(ros, count, what):
+    """Nothing new arrives for QUIET s (after SETTLE s for what was already on its way)."""
+    time.sleep(SETTLE)
+    before = count()
+    time.sleep(QUIET)
+    assert count() == before, f"{count() - before} {what} arrived while not active"
+
+
+def _holders(log_text: str, prefix: str):
+    """The last 'port held open by pid ...' / 'not held open' line of an emulator's log."""
+    lines = re.findall(
+        rf"{prefix}port (held open by pid [\d, ]+|not held open by any process)", log_text
+    )
+    return lines[-1] if lines else None
+
+
+def _wait_holders(ros, emu, prefix, held: bool, what):
+    def ok():
+        last = _holders(emu.output(), prefix)
+        return last is not None and last.startswith("held") == held
+
+    ros.wait_for(ok, 10.0, what)
+
+
+def test_urg_node_through_every_transition_publishes_only_while_active(procs, ros, tmp_path):
+    u = Urg(procs, ros, tmp_path, wait_scan=False, autostart=False)
+    lc = LifecycleClient(ros.ec, ros.node)
+    assert lc.state("urg_node") == "unconfigured"
+    _quiet(ros, lambda: len(u.scans), "scans")
+    assert _holders(u.emu.output(), "scip_emulator: ") in (None, "not held open by any process")
+    for cycle in range(2):
+        assert lc.change("urg_node", "configure") == "inactive"
+        _wait_holders(ros, u.emu, "scip_emulator: ", True, "the driver opening the port")
+        _quiet(ros, lambda: len(u.scans), "scans")  # configured, streaming, not published
+        assert lc.change("urg_node", "activate") == "active"
+        n = len(u.scans)
+        u.wait(lambda: len(u.scans) >= n + 5, 10.0, f"scans once active (cycle {cycle})")
+        if cycle == 1:
+            break
+        assert lc.change("urg_node", "deactivate") == "inactive"
+        _quiet(ros, lambda: len(u.scans), "scans")
+        assert lc.change("urg_node", "cleanup") == "unconfigured"
+        # The device sees the port released, after the stream was stopped (QT last).
+        _wait_holders(ros, u.emu, "scip_emulator: ", False, "the port released on cleanup")
+        cmds = re.findall(r"scip_emulator: last commands: (.*)", u.emu.output())
+        assert not cmds or cmds[-1].split()[-1] == "QT"
+        _quiet(ros, lambda: len(u.scans), "scans")
+    # A transition the state machine does not allow is refused, and says so.
+    with pytest.raises(LifecycleError, match="urg_node: configure"):
+        lc.change("urg_node", "configure")
+    assert lc.state("urg_node") == "active"
+    assert u.node.stop() == 0  # SIGINT while active: a clean exit, as before
+    u.emu.stop()
+    assert u.emu.log_path.read_text().strip().splitlines()[-1].split()[-1] == "QT"
+
+
+def test_wrist_node_through_every_transition_moves_only_while_active(procs, ros, tmp_path):
+    GoalStatus = _status_names()
+    w = Wrist(procs, ros, tmp_path, wait_data=False, autostart=False)
+    lc = LifecycleClient(ros.ec, ros.node)
+    assert lc.state("wrist_node") == "unconfigured"
+    _quiet(ros, lambda: len(w.joint_states), "joint states")
+    status, res = w.move(0.5)
+    assert status == GoalStatus.STATUS_ABORTED and "unconfigured" in res.message, res.message
+    assert w.status()["goals"] == 0  # nothing reached the servo
+    target = 0.5
+    for cycle in range(2):
+        assert lc.change("wrist_node", "configure") == "inactive"
+        ros.wait_for(
+            lambda: w.status().get("host_pids"), 10.0, "the servo process opening the port"
+        )
+        _quiet(ros, lambda: len(w.joint_states), "joint states")
+        status, res = w.move(target)
+        assert status == GoalStatus.STATUS_ABORTED and "inactive" in res.message, res.message
+        assert lc.change("wrist_node", "activate") == "active"
+        status, res = w.move(target)
+        assert status == GoalStatus.STATUS_SUCCEEDED, res.message
+        assert abs(w.joint().position[0] - target) < 0.01
+        if cycle == 1:
+            break
+        # Deactivate mid-move: the goal ends aborted, the servo is held (torque stays on).
+        feedback = []
+        handle = w.send(3.0, feedback)
+        assert handle.accepted
+        ros.wait_for(lambda: feedback and feedback[-1] > target + 0.1, 20.0, "under way")
+        assert lc.change("wrist_node", "deactivate") == "inactive"
+        status, res = w.result(handle)
+        assert status == GoalStatus.STATUS_ABORTED, res.message
+        assert "deactivated" in res.message, res.message
+        ros.wait_for(lambda: w.status()["moving"] == 0, 5.0, "the servo held")
+        held = w.status()["position"]
+        assert target + 0.1 < held < 3.0 - 0.1 and w.status()["torque_enabled"] is True
+        _quiet(ros, lambda: len(w.joint_states), "joint states")
+        assert lc.change("wrist_node", "cleanup") == "unconfigured"
+        # Torque off and the port released, as the servo sees it.
+        ros.wait_for(lambda: w.status()["torque_enabled"] is False, 5.0, "torque off")
+        ros.wait_for(lambda: w.status().get("host_pids") == [], 10.0, "the port released")
+        assert "port not held open by any process" in w.emu.output()
+        target = 1.0
+    assert w.node.stop() == 0
+    ros.wait_for(lambda: w.status()["torque_enabled"] is False, 10.0, "torque off at exit")
