@@ -8,10 +8,10 @@ import re
 import time
 
 import pytest
-
-from hlrf_common.managed import LifecycleClient, LifecycleError
 from test_urg_node import Urg
 from test_wrist_node import Wrist, _status_names
+
+from hlrf_common.managed import LifecycleClient, LifecycleError
 
 pytestmark = pytest.mark.graph
 
@@ -55,7 +55,7 @@ def test_urg_node_through_every_transition_publishes_only_while_active(procs, ro
         _quiet(ros, lambda: len(u.scans), "scans")  # configured, streaming, not published
         assert lc.change("urg_node", "activate") == "active"
         n = len(u.scans)
-        u.wait(lambda: len(u.scans) >= n + 5, 10.0, f"scans once active (cycle {cycle})")
+        u.wait(lambda n=n: len(u.scans) >= n + 5, 10.0, f"scans once active (cycle {cycle})")
         if cycle == 1:
             break
         assert lc.change("urg_node", "deactivate") == "inactive"
@@ -103,7 +103,7 @@ def test_wrist_node_through_every_transition_moves_only_while_active(procs, ros,
         feedback = []
         handle = w.send(3.0, feedback)
         assert handle.accepted
-        ros.wait_for(lambda: feedback and feedback[-1] > target + 0.1, 20.0, "under way")
+        ros.wait_for(lambda fb=feedback, t=target: fb and fb[-1] > t + 0.1, 20.0, "under way")
         assert lc.change("wrist_node", "deactivate") == "inactive"
         status, res = w.result(handle)
         assert status == GoalStatus.STATUS_ABORTED, res.message

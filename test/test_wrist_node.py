@@ -388,6 +388,30 @@ def test_torque_is_off_after_the_node_is_stopped(procs, ros, tmp_path):
     assert "torque off" in w.node.log_path.read_text()
 
 
+def test_a_restarted_servo_process_still_turns_torque_off_at_exit(procs, ros, tmp_path):
+    """The servo process killed: wrist_node starts a new one (from a timer, in its executor
+    thread). At exit that one must still hold and release the servo. It once did not: the
+    child's PR_SET_PDEATHSIG fires when the thread that started it ends, and the executor thread
+    ends before close(), so the new child was killed first and the torque stayed on."""
+    GoalStatus = _status_names()
+    w = Wrist(procs, ros, tmp_path)
+    old = _servo_process_pid(w)
+    os.kill(old, signal.SIGKILL)
+    ros.wait_for(
+        lambda: _diag_values(w).get("servo process restarts") == "1"
+        and _diag_values(w).get("servo process", "").endswith(", running")
+        and _diag_values(w)["servo process"] != f"pid {old}, running",
+        15.0,
+        "a new servo process",
+    )
+    status, res = w.move(0.8)
+    assert status == GoalStatus.STATUS_SUCCEEDED, res.message
+    assert w.status()["torque_enabled"] is True
+    assert w.node.stop() == 0
+    ros.wait_for(lambda: w.status()["torque_enabled"] is False, 10.0, "torque off in the emulator")
+    assert "torque off" in w.node.log_path.read_text()
+
+
 def test_torque_goes_off_when_stopped_mid_move(procs, ros, tmp_path):
     w = Wrist(procs, ros, tmp_path, speed=0.5)
     feedback = []

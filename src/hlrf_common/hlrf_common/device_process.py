@@ -37,6 +37,42 @@ from collections import deque
 from typing import Any, Callable
 
 _CTX = mp.get_context("spawn")  # a fresh interpreter: no DDS threads inherited by fork
+
+
+class _Spawner:
+    """One thread, alive as long as the process, that starts every child. PR_SET_PDEATHSIG
+    fires when the *thread* that forked the child ends, not the process (prctl(2)): a child
+    started from an executor thread (a lifecycle configure, a restart timer) was killed when
+    that thread stopped at shutdown, before the node's close() could send QT or turn the torque
+    off."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._jobs: queue.Queue = queue.Queue()
+        self._thread = None
+
+    def start(self, proc) -> None:
+        with self._lock:
+            if self._thread is None:
+                self._thread = threading.Thread(target=self._run, name="hlrf-spawner", daemon=True)
+                self._thread.start()
+        done, out = threading.Event(), {}
+        self._jobs.put((proc, done, out))
+        done.wait()
+        if "error" in out:
+            raise out["error"]
+
+    def _run(self) -> None:
+        while True:
+            proc, done, out = self._jobs.get()
+            try:
+                proc.start()
+            except BaseException as e:  # noqa: BLE001 - handed to the caller
+                out["error"] = e
+            done.set()
+
+
+_SPAWNER = _Spawner()
 _STOP = ("__stop__",)
 
 
@@ -152,7 +188,7 @@ class DeviceProcess:
             name=f"hlrf-{self.name}",
             daemon=True,
         )
-        self._proc.start()
+        _SPAWNER.start(self._proc)  # (not from this thread: see _Spawner)
         child.close()
         self.exited.clear()
         self._reader = threading.Thread(target=self._read, name=f"{self.name}-events", daemon=True)

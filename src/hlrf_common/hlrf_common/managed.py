@@ -56,6 +56,25 @@ class ManagedNode(HlrfNode, LifecycleNode):
         self.active = False
         self.configured = False
         super().__init__(name, table, **kwargs)
+        # rclpy 7.1.6 raises out of ~/change_state for a transition the current state does not
+        # have, so the caller never gets its answer (ros2/rclpy#1209; fixed upstream by #1319,
+        # not in these wheels): such a request is answered success = false here.
+        srv = self._service_change_state
+        srv.callback = self._refusing_unavailable(srv.callback)
+
+    def _refusing_unavailable(self, change_state):
+        def checked(req, resp):
+            available = {t[0]: t[1] for t in self._state_machine.available_transitions}
+            if not req.transition.label and req.transition.id not in available:
+                self.get_logger().warning(
+                    f"refusing transition {req.transition.id}: not available in state "
+                    f"{self.lifecycle_state()} (available: {', '.join(available.values())})"
+                )
+                resp.success = False
+                return resp
+            return change_state(req, resp)
+
+        return checked
 
     # -- for subclasses -----------------------------------------------------------------------
 

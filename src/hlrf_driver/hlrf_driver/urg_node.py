@@ -135,7 +135,7 @@ class UrgNode(ManagedNode):
         super().__init__("urg_node", TABLE, **kwargs)
         self.scan_pub = self.create_publisher(LaserScan, "scan", SCAN_DEPTH)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self._frame_id = v["laser_frame_id"]
+        self._frame_id = self.p.laser_frame_id
         self._stopping = False
         self._stats = UrgStats()
         self._geometry = None
@@ -192,7 +192,7 @@ class UrgNode(ManagedNode):
         """A validated change was applied: the driver reads the new configuration; a change of
         a _RESTART parameter restarts the scan stream (QT, connect, MD)."""
         v = self.p.values
-        self._frame_id = v["laser_frame_id"]
+        self._frame_id = self.p.laser_frame_id
         restart = bool(changed & _RESTART)
         if self._device is None:
             return  # (not configured: the next configure reads the new values)
