@@ -130,14 +130,21 @@ def write_figures(data, outdir: Path) -> list[str]:
                 ax.plot(t, e, "-o", ms=3, color=col, label=noise)
             ax.axhline(paper["sim_et_deg"], color="k", ls="--", lw=0.8, label="ET = 0.04°")
             tr = paper["sim_theta_ref"][str(step)]
-            ax.plot([tr], [paper["sim_et_deg"]], "k*", ms=12, label=f"paper θref {tr}°")
+            ax.plot([tr], [paper["sim_et_deg"]], "k*", ms=12, label="paper's θref at ET")
+            ax.annotate(
+                f"{tr}°",
+                (tr, paper["sim_et_deg"]),
+                textcoords="offset points",
+                xytext=(6, 6),
+                fontsize=8,
+            )
             if step == 180.0:
                 ax.plot(
                     [30.0],
                     [paper["sim_worst_aligned_deg"] - 3.0],
                     "kX",
                     ms=10,
-                    label="paper, θp = 30°",
+                    label="paper's |Eθ| + σθ at θp = 30° (Sec. 3)",
                 )
             ax.set_yscale("log")
             ax.set_title(f"Δθw = {step:g}°, {metric}")
@@ -146,12 +153,15 @@ def write_figures(data, outdir: Path) -> list[str]:
                 ax.set_xlabel("θp [°]")
             if j == 0:
                 ax.set_ylabel("|Eθ| + σθ [°]")
-    axes[0, 0].legend(fontsize=7)
+    # One legend for all six panels, below them, so that no mark of the paper is hidden (the
+    # bottom row's axes carry every label: the readings, ET, θref and the θp = 30° mark).
+    handles, labels = axes[1, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
     fig.suptitle(
         "Paper's simulation (d = 115 mm, 800 mm, full turn), PCA: three noise readings "
         "× three metrics, paper's numbers as black marks"
     )
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
     files.append(_save(fig, outdir / "sim_fig3_fig5.png"))
 
     # 2. Table 3: Eθ and σθ against Δθw (paper's metric) per reading.
@@ -274,7 +284,8 @@ def write_figures(data, outdir: Path) -> list[str]:
                 _proto_cells(data, variant="model", metric="paper", method=m, step_deg=step)
             )
             ax.plot(t, e, "-o", ms=4, color=f"C{k}", label=m)
-        ax.axhline(paper["proto_et_deg"], color="k", ls="--", lw=0.8)
+        et = paper["proto_et_deg"]
+        ax.axhline(et, color="k", ls="--", lw=0.8, label=f"ET = {et}°")
         ax.set_yscale("log")
         ax.set_title(f"Fig. 9: prototype model, Δθw = {step:g}°")
         ax.set_xlabel("θp [°]")
@@ -284,29 +295,49 @@ def write_figures(data, outdir: Path) -> list[str]:
     fig.tight_layout()
     files.append(_save(fig, outdir / "methods_fig9.png"))
 
-    # 6. The estimators against the Cramér-Rao bound.
-    fig, ax = plt.subplots(figsize=(12, 4.5))
+    # 6. The estimators against the Cramér-Rao bound: the cells grouped by geometry and σ (one
+    # labelled block each), inside a block by Δθw and then θp.
+    fig, ax = plt.subplots(figsize=(12, 4.8))
     rows = data["results"]["crlb"]
     methods = sorted({r["method"] for r in rows})
+    cells = sorted({(r["geometry"], r["sigma_mm"], r["step_deg"], r["tilt_deg"]) for r in rows})
+    x_of = {c: i for i, c in enumerate(cells)}
     for k, m in enumerate(methods):
         rs = [r for r in rows if r["method"] == m]
-        rs.sort(key=lambda r: (r["geometry"], r["sigma_mm"], r["step_deg"], r["tilt_deg"]))
         ax.plot(
-            range(len(rs)),
+            [x_of[(r["geometry"], r["sigma_mm"], r["step_deg"], r["tilt_deg"])] for r in rs],
             [r["rms_deg"] / r["bound_deg"] for r in rs],
             "o",
             ms=3,
             color=f"C{k}",
             label=m,
         )
-    ax.axhline(1.0, color="k", lw=0.8)
-    ax.axhline(1.1, color="k", ls="--", lw=0.6)
+    ax.axhline(1.0, color="k", lw=0.8, label="the bound")
+    ax.axhline(1.1, color="k", ls="--", lw=0.6, label="1.1 × the bound")
+    blocks = {}
+    for c, i in x_of.items():
+        blocks.setdefault(c[:2], []).append(i)
+    for (geo, sigma), xs in blocks.items():
+        if min(xs) > 0:
+            ax.axvline(min(xs) - 0.5, color="grey", lw=0.8)
+        steps = sorted({c[2] for c in cells if c[:2] == (geo, sigma)})
+        ax.text(
+            (min(xs) + max(xs)) / 2,
+            1.02,
+            f"{geo}, σ = {sigma:.3g} mm\nΔθw {', '.join(f'{s:g}' for s in steps)}°",
+            transform=ax.get_xaxis_transform(),
+            ha="center",
+            va="bottom",
+            fontsize=8,
+        )
+    ax.set_xticks([])
+    ax.set_xlim(-0.5, len(cells) - 0.5)
     ax.set_yscale("log")
     ax.set_ylabel("RMS normal error / Cramér–Rao bound")
-    ax.set_xlabel("cell (geometry, σ, Δθw, θp)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title("Gaussian range noise: each estimator's RMS error over the bound")
+    ax.set_xlabel("cell: geometry and σ per block; inside a block by Δθw, then θp rising")
+    ax.grid(True, which="both", axis="y", alpha=0.3)
+    ax.legend(fontsize=8, ncol=2)
+    fig.suptitle("Gaussian range noise: each estimator's RMS error over the bound")
     fig.tight_layout()
     files.append(_save(fig, outdir / "crlb_ratio.png"))
     return files

@@ -398,9 +398,11 @@ def test_a_restarted_servo_process_still_turns_torque_off_at_exit(procs, ros, tm
     old = _servo_process_pid(w)
     os.kill(old, signal.SIGKILL)
     ros.wait_for(
-        lambda: _diag_values(w).get("servo process restarts") == "1"
-        and _diag_values(w).get("servo process", "").endswith(", running")
-        and _diag_values(w)["servo process"] != f"pid {old}, running",
+        lambda: (
+            _diag_values(w).get("servo process restarts") == "1"
+            and _diag_values(w).get("servo process", "").endswith(", running")
+            and _diag_values(w)["servo process"] != f"pid {old}, running"
+        ),
         15.0,
         "a new servo process",
     )
