@@ -10,10 +10,10 @@ PYTEST_ARGS ?=
 setup:
 	@bash scripts/setup.sh
 
-# Two pytest-xdist workers (the machine has 2 cores; most graph tests wait on DDS and devices
+# Three pytest-xdist workers (the machine has 2 cores, but most graph tests wait on DDS and devices
 # more than they compute), each with a ROS_DOMAIN_ID of its own (test/hlrf_fixtures.py).
 # PYTEST_WORKERS=0 runs everything in one process.
-PYTEST_WORKERS ?= 2
+PYTEST_WORKERS ?= 3
 test: setup
 	@$(RUN) python -m pytest test -n $(PYTEST_WORKERS) --dist worksteal $(PYTEST_ARGS)
 

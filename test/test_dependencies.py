@@ -90,6 +90,7 @@ def test_the_mapping_knows_every_third_party_module():
     ros_like = {p.name for p in PACKAGES} | {
         "rclpy",
         "rcl_interfaces",
+        "lifecycle_msgs",
         "builtin_interfaces",
         "std_msgs",
         "geometry_msgs",

@@ -13,6 +13,7 @@
   <exec_depend>hlrf_sim</exec_depend>
 
   <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>rclpy</exec_depend>
   <exec_depend>hlrf_bag</exec_depend>
   <exec_depend>hlrf_common</exec_depend>
   <exec_depend>hlrf_geometry</exec_depend>
