@@ -7,14 +7,12 @@ same console scripts a user runs, and the test talks to them over DDS.
 from __future__ import annotations
 
 import os
-import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 from hlrf_alignment.cell import Cell
-from hlrf_bringup.graph import die_with_parent as _die_with_parent
+from hlrf_bringup.graph import spawn, stop_processes
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / "install"
@@ -29,21 +27,14 @@ def executable(package: str, name: str) -> str:
 
 
 class NodeProcess:
-    """One child process in its own process group, with its output in a log file."""
+    """One child process in its own process group, with its output in a log file; started and
+    stopped by bringup's supervisor (hlrf_bringup.graph.spawn, stop_processes)."""
 
     def __init__(self, argv, log_path: Path, env=None):
         self.argv = [str(a) for a in argv]
         self.log_path = Path(log_path)
         self._log = open(self.log_path, "wb")
-        self.proc = subprocess.Popen(
-            self.argv,
-            stdout=self._log,
-            stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL,
-            env=env,
-            start_new_session=True,
-            preexec_fn=_die_with_parent,
-        )
+        self.proc = spawn(self.argv, env=env, stdout=self._log)
 
     @property
     def pid(self) -> int:
@@ -59,22 +50,7 @@ class NodeProcess:
 
     def stop(self, timeout: float = 5.0) -> int | None:
         """SIGINT (a clean ROS shutdown), then SIGTERM, then SIGKILL, to the whole group."""
-        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
-            if self.proc.poll() is not None:
-                break
-            try:
-                os.killpg(self.proc.pid, sig)
-            except ProcessLookupError:
-                break
-            try:
-                self.proc.wait(wait)
-            except subprocess.TimeoutExpired:
-                continue
-        # Children that outlived the leader (same group) go too.
-        try:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-        except (ProcessLookupError, PermissionError):
-            pass
+        stop_processes([self.proc], timeout)
         self._log.close()
         return self.proc.returncode
 

@@ -128,6 +128,54 @@ def die_with_parent():
     ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
 
 
+def spawn(argv, env=None, stdout=None) -> subprocess.Popen:
+    """One node process as bringup starts it: a session (process group) of its own, stdin
+    closed, SIGTERM when the starting process dies; ``stdout`` (a file) takes stdout and
+    stderr. The test harness starts its processes with this too."""
+    out = {} if stdout is None else {"stdout": stdout, "stderr": subprocess.STDOUT}
+    return subprocess.Popen(
+        [str(a) for a in argv],
+        start_new_session=True,
+        env=env,
+        stdin=subprocess.DEVNULL,
+        preexec_fn=die_with_parent,
+        **out,
+    )
+
+
+def stop_processes(procs, timeout: float = 5.0, on_escalate=None) -> bool:
+    """Stops ``procs`` (Popen, each leading its process group) together: SIGINT (a clean ROS
+    shutdown) to every group, then SIGTERM (2 s), then SIGKILL (2 s) to those still running;
+    last, SIGKILL to every group, for children that outlived their leader. ``on_escalate(sig,
+    live)`` is called before a SIGTERM or SIGKILL. True when every process exited on the SIGINT."""
+    clean = True
+    for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+        live = [p for p in procs if p.poll() is None]
+        if not live:
+            break
+        if sig != signal.SIGINT:
+            clean = False
+            if on_escalate is not None:
+                on_escalate(sig, live)
+        for p in live:
+            try:
+                os.killpg(p.pid, sig)
+            except ProcessLookupError:
+                pass
+        deadline = time.monotonic() + wait
+        for p in live:
+            try:
+                p.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
+    for p in procs:
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+    return clean
+
+
 class Graph:
     """The running processes of one graph; launch() adds nodes, stop() stops them all."""
 
@@ -162,17 +210,7 @@ class Graph:
             if self.params_file is not None:
                 argv += ["--params-file", str(self.params_file)]
             argv += self.extra_ros_args + list(spec.ros_args)
-            out = (
-                {} if self.output is None else {"stdout": self.output, "stderr": subprocess.STDOUT}
-            )
-            proc = subprocess.Popen(
-                argv,
-                start_new_session=True,
-                env=self.env,
-                stdin=subprocess.DEVNULL,
-                preexec_fn=die_with_parent,
-                **out,
-            )
+            proc = spawn(argv, env=self.env, stdout=self.output)
             self.procs.append((spec, proc))
             wave.append((spec, proc))
             print(
@@ -203,31 +241,17 @@ class Graph:
         return clean
 
     def _stop(self, procs, timeout: float) -> bool:
-        clean = True
-        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
-            live = [(s, p) for s, p in procs if p.poll() is None]
-            if not live:
-                break
-            if sig != signal.SIGINT:
-                clean = False
-                for s, _p in live:
-                    print(
-                        f"[bringup] {s.executable} still running: sending {sig.name}",
-                        file=self.log,
-                        flush=True,
-                    )
-            for _s, p in live:
-                try:
-                    os.killpg(p.pid, sig)
-                except ProcessLookupError:
-                    pass
-            deadline = time.monotonic() + wait
-            for _s, p in live:
-                try:
-                    p.wait(max(0.0, deadline - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    pass
-        return clean
+        names = {p.pid: s.executable for s, p in procs}
+
+        def say(sig, live):
+            for p in live:
+                print(
+                    f"[bringup] {names[p.pid]} still running: sending {sig.name}",
+                    file=self.log,
+                    flush=True,
+                )
+
+        return stop_processes([p for _s, p in procs], timeout, on_escalate=say)
 
     def __enter__(self):
         self.start()
