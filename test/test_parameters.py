@@ -16,7 +16,20 @@ NODES = {
     "plane_detector": ("hlrf_perception", "hlrf_perception.detector_config"),
     "alignment_server": ("hlrf_alignment", "hlrf_alignment.alignment_server"),
     "frames": ("hlrf_perception", "hlrf_perception.frames_node"),
+    "urg_node": ("hlrf_driver", "hlrf_driver.urg_node"),
+    "wrist_node": ("hlrf_driver", "hlrf_driver.wrist_node"),
 }
+
+
+def start_all(procs, ros, tmp_path):
+    """Every node of the graph; the drivers on ports that do not exist (they keep retrying)."""
+    procs.node("hlrf_sim", "sim_node", params=SIM_FAST)
+    procs.node("hlrf_perception", "plane_detector")
+    procs.node("hlrf_alignment", "alignment_server")
+    procs.node("hlrf_perception", "frames")
+    procs.node("hlrf_driver", "urg_node", params={"serial_port": str(tmp_path / "no-lrf")})
+    procs.node("hlrf_driver", "wrist_node", params={"port": str(tmp_path / "no-servo")})
+    ros.wait_for_nodes(set(NODES), procs=procs)
 
 
 def _table(module):
@@ -26,14 +39,10 @@ def _table(module):
     return m.TABLE
 
 
-def test_every_bounded_number_has_a_range_descriptor(procs, ros):
+def test_every_bounded_number_has_a_range_descriptor(procs, ros, tmp_path):
     from rcl_interfaces.srv import DescribeParameters
 
-    procs.node("hlrf_sim", "sim_node", params=SIM_FAST)
-    procs.node("hlrf_perception", "plane_detector")
-    procs.node("hlrf_alignment", "alignment_server")
-    procs.node("hlrf_perception", "frames")
-    ros.wait_for_nodes(set(NODES), procs=procs)
+    start_all(procs, ros, tmp_path)
     checked = 0
     for node, (_pkg, module) in NODES.items():
         table = _table(module)
@@ -71,3 +80,73 @@ def test_a_bad_value_at_start_still_gets_the_tables_one_line_error(procs):
     assert p.proc.wait(30) == 2, p.output()
     out = p.output()
     assert "max_correction" in out and "3.0" in out and "Traceback" not in out, out
+
+
+def _looser_and_tighter(p, now):
+    """A value past ``now`` in the loose direction and one in the tight direction, both inside
+    the table's range (so a refusal can only come from the only-tighten rule)."""
+    step = 1 if p.kind is int else max(abs(now) * 0.25, 0.01)
+    up, down = now + step, now - step
+    if p.hi is not None and up > p.hi:
+        up = None if now >= p.hi else (p.kind(p.hi) if p.kind is int else (now + p.hi) / 2)
+    if p.lo is not None and (down < p.lo or (p.lo_open and down <= p.lo)):
+        down = (now + p.lo) / 2 if p.kind is float else None
+    return (up, down) if p.tighten == "down" else (down, up)
+
+
+PREPARE = {"plane_detector": {"wrist_start": 1.0, "wrist_end": 3.0}}
+
+
+def test_every_safety_limit_only_tightens_at_run_time(procs, ros, tmp_path):
+    """Issue 20: any process on the domain may set parameters (no SROS2 in these wheels), so
+    every limit marked ``tighten`` in a node's table is refused when loosened at run time (the
+    reason names it and the value in use, and the value stays), and taken when tightened (and
+    not loosened back afterwards)."""
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import GetParameters, SetParameters
+
+    start_all(procs, ros, tmp_path)
+    checked = []
+    for node, (_pkg, module) in NODES.items():
+        limits = [p for p in _table(module) if p.tighten]
+        if not limits:
+            continue
+        set_cli = ros.node.create_client(SetParameters, f"/{node}/set_parameters")
+        get_cli = ros.node.create_client(GetParameters, f"/{node}/get_parameters")
+
+        def value(p, v):
+            if p.kind is int:
+                return ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=int(v))
+            return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(v))
+
+        def set_(p, v, set_cli=set_cli):
+            req = SetParameters.Request(parameters=[Parameter(name=p.name, value=value(p, v))])
+            return ros.call(set_cli, req, timeout=20.0).results[0]
+
+        def get(p, get_cli=get_cli):
+            r = ros.call(get_cli, GetParameters.Request(names=[p.name]), timeout=20.0).values[0]
+            return r.integer_value if p.kind is int else r.double_value
+
+        # (the detector's default sweep must stay inside its wrist limits when they tighten)
+        for name, v in PREPARE.get(node, {}).items():
+            r = set_(_table(module).params[name], v)
+            assert r.successful, (node, name, r.reason)
+        for p in limits:
+            now = get(p)
+            looser, tighter = _looser_and_tighter(p, now)
+            way = "lowered" if p.tighten == "down" else "raised"
+            if looser is not None:
+                r = set_(p, looser)
+                assert not r.successful, (node, p.name, now, looser)
+                assert p.name in r.reason and f"only be {way}" in r.reason, r.reason
+                assert repr(now) in r.reason, r.reason  # names the value in use
+                assert get(p) == now, (node, p.name)
+            assert tighter is not None, (node, p.name, now)
+            r = set_(p, tighter)
+            assert r.successful, (node, p.name, tighter, r.reason)
+            assert get(p) == pytest.approx(tighter), (node, p.name)
+            assert not set_(p, now).successful, (node, p.name)  # not back either
+            assert get(p) == pytest.approx(tighter), (node, p.name)
+            checked.append(f"{node}.{p.name}")
+    # plane_detector's, alignment_server's and wrist_node's limits (docs/faults.md lists them)
+    assert len(checked) >= 14 and any(c.startswith("wrist_node.") for c in checked), checked

@@ -471,7 +471,9 @@ def run_bag(args) -> int:
                 f"error {row.error_deg:.4f}°"
             )
         )
-        return 0 if diff <= 1e-9 and p.num_points == row.points else 1
+        # One pipeline makes both planes (issue 22): the same floats, not merely close ones.
+        same = diff == 0.0 and p.offset == row.offset and p.num_points == row.points
+        return 0 if same else 1
     finally:
         if player is not None and player.poll() is None:
             os.killpg(player.pid, 2)
