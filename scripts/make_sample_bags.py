@@ -31,8 +31,14 @@ HLRF_BAG = ROOT / "install" / "hlrf_bag" / "lib" / "hlrf_bag" / "hlrf_bag"
 TOPICS = [
     "/scan",
     "/joint_states",
+    "/wrist_pose",
+    "/tf",
+    "/tf_static",
     "/sim/plane",
     "/plane",
+    "/plane_base",
+    "/sweep_cloud",
+    "/plane_marker",
     "/detect_plane/_action/feedback",
     "/move_wrist/_action/status",
 ]
@@ -78,17 +84,18 @@ bags/*):
 Each bag: the graph's nodes as separate processes (parameters
 `src/hlrf_bringup/config/sim.yaml`, or `serial-sim.yaml` for the real drivers), sim seed 7,
 `hlrf_bag record -o bags/NAME TOPIC...` started and subscribed before one goal is sent, stopped
-with SIGINT after it. Topics: `/scan`, `/joint_states`, `/sim/plane`, `/plane`,
-`/detect_plane/_action/feedback`, `/move_wrist/_action/status` (and
-`/align_plane/_action/feedback` for the alignment run). The plate is 800 mm away, noise uniform
-±10 mm, the sim's wrist 2 rad/s, 8 rad/s², settle 50 ms.
+with SIGINT after it. Topics: `/scan`, `/joint_states`, `/wrist_pose`, `/tf`, `/tf_static`
+(from the `frames` node: every frame id below reaches `base_link`), `/sim/plane`, `/plane`,
+`/plane_base`, `/sweep_cloud`, `/plane_marker`, `/detect_plane/_action/feedback`,
+`/move_wrist/_action/status` (and `/align_plane/_action/feedback` for the alignment run). The
+plate is 800 mm away, noise uniform ±10 mm, the sim's wrist 2 rad/s, 8 rad/s², settle 50 ms.
 
 Use them with `hlrf_bag info|detect|play bags/NAME`, and `make demo DEMO_ARGS="--bag
 bags/NAME"` (a replay into plane_detector beside `hlrf_bag detect`). `detect` finds the sweeps
 from the joint states; a stop-and-go rebuild may take a later or earlier scan at a stop than the
 live detector did (its timing is not all in the bag), so its plane is another fit of the same
 plate; a continuous or passive rebuild is exactly what a passive DetectPlane goal assembles on
-a replay (test_bag_graph checks it to 1e-9); a live *continuous* goal takes the scans from
+a replay (test_bag_graph checks it exactly); a live *continuous* goal takes the scans from
 settle to settle, ramps included, so it has a few more scans than the passive window (0.2° to
 299.8°). In the Fig. 4 run the detector's return move 300° → 0° (with the plate already
 realigned) is a continuous sweep of its own.
@@ -150,6 +157,7 @@ def make_bag(client, name: str, log) -> None:
             nodes = [
                 NodeSpec("hlrf_sim", "sim_node", _sim_args(tilt) + ("-p", "em_mode:=fixed")),
                 NodeSpec("hlrf_perception", "plane_detector"),
+                NodeSpec("hlrf_perception", "frames"),  # /tf, /tf_static: frames a viewer places
             ]
             if kind == "align":
                 nodes.append(NodeSpec("hlrf_alignment", "alignment_server"))

@@ -344,3 +344,18 @@ def test_third_party_bag_plays_its_laserscans(shared_dir, procs, ros):
     assert stamps == sorted(stamps)
     assert 19.6 / 4 + 6 <= elapsed, elapsed  # at its recorded timing, 4x, after the delay
     assert "played 737 messages" in play.output()
+
+
+@pytest.mark.parametrize("bag", SAMPLES, ids=lambda p: p.name)
+def test_sample_bags_carry_the_tf_tree_with_upstreams_hash(bag):
+    """Every sample bag has /tf and /tf_static (the frames node ran), typed with upstream's
+    TFMessage hash, so a viewer places its scans and planes (test_frames checks the tree)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    topics = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
+    want = get_typestore(Stores.ROS2_JAZZY).hash_rihs01("tf2_msgs/msg/TFMessage")
+    for name in ("/tf", "/tf_static"):
+        assert name in topics, sorted(topics)
+        assert topics[name]["topic_metadata"]["type_description_hash"] == want
+        assert topics[name]["message_count"] >= 1

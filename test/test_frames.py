@@ -147,3 +147,100 @@ def test_frames_publishes_the_wrist_the_turning_mount_and_the_lrf(procs, ros, tm
     t = _matrix(plate)
     np.testing.assert_allclose(t[:3, 2], [pb.normal.x, pb.normal.y, pb.normal.z], atol=1e-9)
     np.testing.assert_allclose(t[:3, 3], [pb.point.x, pb.point.y, pb.point.z], atol=1e-12)
+
+
+@pytest.mark.graph
+def test_a_recorded_bag_places_every_frame_in_base_link_read_with_the_mcap_library(
+    procs, ros, tmp_path
+):
+    """Issue 20: ``hlrf_bag record`` (its default topics) of the sim graph with frames, one
+    DetectPlane goal; read back with mcap's reader and mcap-ros2-support's decoder (not
+    hlrf_bag): every frame id of /scan, /sweep_cloud, /plane_marker, /plane and /plane_base
+    reaches base_link through the bag's own /tf and /tf_static, the plane in wrist_link carried
+    to base_link by them is the detector's /plane_base, and the TFMessage hash in the bag's
+    metadata is upstream's (rosbags' Jazzy typestore)."""
+    import signal
+
+    import yaml
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.typesys import Stores, get_typestore
+
+    from graph_helpers import Detect
+
+    procs.node("hlrf_sim", "sim_node", params={**SIM_FAST, "plate_tilt": float(np.radians(20.0))})
+    procs.node("hlrf_perception", "plane_detector")
+    procs.node("hlrf_perception", "frames")
+    ros.wait_for_nodes({"sim_node", "plane_detector", "frames"}, procs=procs)
+    out = tmp_path / "bag"
+    rec = procs.start([ROOT / "install/hlrf_bag/lib/hlrf_bag/hlrf_bag", "record", "-o", out])
+
+    def subscribed(topic):
+        return any(
+            i.node_name == "hlrf_bag_record"
+            for i in ros.node.get_subscriptions_info_by_topic(topic)
+        )
+
+    ros.wait_for(
+        lambda: all(subscribed(t) for t in ("/tf", "/tf_static", "/scan", "/plane")),
+        30.0,
+        "the recorder's subscriptions",
+    )
+    res = Detect(ros).run(step_deg=60.0)
+    assert res.result.success, res.result.message
+    ros.wait_for(lambda: subscribed("/plane_base"), 5.0, "the recorder on /plane_base")
+    rec.proc.send_signal(signal.SIGINT)
+    assert rec.proc.wait(15) == 0, rec.output()
+
+    frames_of, static, dynamic, planes = {}, {}, {}, {}
+    (mcap_path,) = out.glob("*.mcap")
+    with open(mcap_path, "rb") as fh:
+        reader = make_reader(fh)
+        wanted = ("/tf", "/tf_static", "/scan", "/sweep_cloud", "/plane_marker", "/plane")
+        for schema, channel, message in reader.iter_messages(topics=[*wanted, "/plane_base"]):
+            topic = channel.topic
+            msg = DecoderFactory().decoder_for(channel.message_encoding, schema)(message.data)
+            if topic in ("/tf", "/tf_static"):
+                for t in msg.transforms:
+                    edges = static if topic == "/tf_static" else dynamic
+                    edges.setdefault(t.child_frame_id, []).append((t.header.frame_id, _matrix(t)))
+            elif topic in ("/scan", "/sweep_cloud", "/plane_marker", "/plane", "/plane_base"):
+                frames_of.setdefault(topic, set()).add(msg.header.frame_id)
+                if topic in ("/plane", "/plane_base"):
+                    planes[topic] = msg
+    assert set(frames_of) == {"/scan", "/sweep_cloud", "/plane_marker", "/plane", "/plane_base"}
+
+    def to_base(frame):
+        """The chain of parents from ``frame`` to base_link (the last transform of each)."""
+        chain, seen = [], set()
+        while frame != "base_link":
+            assert frame not in seen, f"a loop in the bag's tf tree at {frame}"
+            seen.add(frame)
+            edges = (static.get(frame) or []) + (dynamic.get(frame) or [])
+            assert edges, f"{frame} has no parent in the bag's /tf or /tf_static"
+            parent, m = edges[-1]
+            chain.append(m)
+            frame = parent
+        out = np.eye(4)
+        for m in reversed(chain):
+            out = out @ m
+        return out
+
+    for names in frames_of.values():
+        for f in names:
+            to_base(f)  # raises with the frame that has no parent
+    # The detector's plane in wrist_link, carried to base_link by the bag's tf: /plane_base.
+    p, pb = planes["/plane"], planes["/plane_base"]
+    T = to_base(p.header.frame_id)
+    n = T[:3, :3] @ [p.normal.x, p.normal.y, p.normal.z]
+    np.testing.assert_allclose(n, [pb.normal.x, pb.normal.y, pb.normal.z], atol=1e-9)
+    x = T[:3, :3] @ [p.point.x, p.point.y, p.point.z] + T[:3, 3]
+    np.testing.assert_allclose(x, [pb.point.x, pb.point.y, pb.point.z], atol=1e-9)
+    # The bag says /tf is upstream's TFMessage.
+    meta = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    hashes = {
+        t["topic_metadata"]["name"]: t["topic_metadata"]["type_description_hash"]
+        for t in meta["topics_with_message_count"]
+    }
+    want = get_typestore(Stores.ROS2_JAZZY).hash_rihs01("tf2_msgs/msg/TFMessage")
+    assert hashes["/tf"] == hashes["/tf_static"] == want

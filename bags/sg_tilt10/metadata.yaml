@@ -2,11 +2,55 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 10010520960
+    nanoseconds: 8885372116
   starting_time:
-    nanoseconds_since_epoch: 1797319190404722033
-  message_count: 982
+    nanoseconds_since_epoch: 1797945992227629178
+  message_count: 1406
   topics_with_message_count:
+  - topic_metadata:
+      name: /sim/plane
+      type: hlrf_interfaces/msg/Plane
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_ab23bd082f94a331bfb62f203fcd1128e234951823f7f72fd55263f98a8c141f
+    message_count: 19
+  - topic_metadata:
+      name: /detect_plane/_action/feedback
+      type: hlrf_interfaces/action/DetectPlane_FeedbackMessage
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_cbb0716e622e2505f4691e0c7aa0f65ac2236bec839cd4110ed48b3ddccb730a
+    message_count: 24
   - topic_metadata:
       name: /joint_states
       type: sensor_msgs/msg/JointState
@@ -28,7 +72,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 501
+    message_count: 416
   - topic_metadata:
       name: /move_wrist/_action/status
       type: action_msgs/msg/GoalStatusArray
@@ -59,7 +103,7 @@ rosbag2_bagfile_information:
       - history: unknown
         depth: 0
         reliability: reliable
-        durability: volatile
+        durability: transient_local
         deadline:
           sec: 9223372036
           nsec: 854775807
@@ -72,6 +116,50 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_ab23bd082f94a331bfb62f203fcd1128e234951823f7f72fd55263f98a8c141f
+    message_count: 1
+  - topic_metadata:
+      name: /plane_base
+      type: hlrf_interfaces/msg/Plane
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_ab23bd082f94a331bfb62f203fcd1128e234951823f7f72fd55263f98a8c141f
+    message_count: 1
+  - topic_metadata:
+      name: /plane_marker
+      type: visualization_msgs/msg/Marker
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_45b13ccf791f225962bf74e746f9644518855d783a6f42ba0cc14fde2b4f3ce0
     message_count: 1
   - topic_metadata:
       name: /scan
@@ -94,32 +182,10 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-    message_count: 401
+    message_count: 330
   - topic_metadata:
-      name: /sim/plane
-      type: hlrf_interfaces/msg/Plane
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_ab23bd082f94a331bfb62f203fcd1128e234951823f7f72fd55263f98a8c141f
-    message_count: 21
-  - topic_metadata:
-      name: /detect_plane/_action/feedback
-      type: hlrf_interfaces/action/DetectPlane_FeedbackMessage
+      name: /sweep_cloud
+      type: sensor_msgs/msg/PointCloud2
       serialization_format: cdr
       offered_qos_profiles:
       - history: unknown
@@ -137,8 +203,74 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_cbb0716e622e2505f4691e0c7aa0f65ac2236bec839cd4110ed48b3ddccb730a
-    message_count: 25
+      type_description_hash: RIHS01_9198cabf7da3796ae6fe19c4cb3bdd3525492988c70522628af5daa124bae2b5
+    message_count: 1
+  - topic_metadata:
+      name: /tf
+      type: tf2_msgs/msg/TFMessage
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087
+    message_count: 495
+  - topic_metadata:
+      name: /tf_static
+      type: tf2_msgs/msg/TFMessage
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087
+    message_count: 2
+  - topic_metadata:
+      name: /wrist_pose
+      type: geometry_msgs/msg/PoseStamped
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
+    message_count: 83
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -146,10 +278,10 @@ rosbag2_bagfile_information:
   files:
   - path: sg_tilt10.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797319190404722033
+      nanoseconds_since_epoch: 1797945992227629178
     duration:
-      nanoseconds: 10010520960
-    message_count: 982
+      nanoseconds: 8885372116
+    message_count: 1406
   custom_data:
     recorded_by: hlrf_bag 0.1.0
   ros_distro: jazzy

@@ -24,8 +24,14 @@ from .errors import BagError
 DEFAULT_TOPICS = [
     "/scan",
     "/joint_states",
+    "/wrist_pose",
+    "/tf",
+    "/tf_static",
     "/plane",
+    "/plane_base",
     "/plane_pose",
+    "/sweep_cloud",
+    "/plane_marker",
     "/sim/plane",
     "/diagnostics",
 ] + [
