@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hlrf_common.params import namespace_problem
+
 from .cell import Cell, CellError
 
 
@@ -135,7 +137,15 @@ def main(argv=None) -> int:
         action="store_true",
         help="write a result even when some direction stays unobservable",
     )
+    ap.add_argument(
+        "--namespace",
+        default="",
+        metavar="NS",
+        help="the cell's ROS namespace (bringup --namespace NS); default: the root",
+    )
     args = ap.parse_args(argv)
+    if args.namespace and namespace_problem(args.namespace):
+        ap.error(namespace_problem(args.namespace))
     if not 0.0 < args.tilt < 80.0:
         ap.error(f"--tilt must be in (0, 80) degrees, got {args.tilt}")
     if not 1.0 <= args.fan <= 240.0:
@@ -149,7 +159,7 @@ def main(argv=None) -> int:
 
     cell = None
     try:
-        cell = Cell("calibrate_mounting")
+        cell = Cell("calibrate_mounting", namespace=args.namespace)
         cell.wait_ready(20.0, actions=("detect_plane",), services=("move_tool",))
         nominal = cell.mounting()
         step, end, fan = math.radians(args.step), math.radians(args.end), math.radians(args.fan)

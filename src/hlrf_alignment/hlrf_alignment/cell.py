@@ -5,7 +5,7 @@ the sample-bag script and the test harness. An rclpy node on a context of its ow
 hlrf_common's ExecutorThread, so every rclpy call runs in the executor thread
 (ros2/rclpy#1123) and every request waits for its server to be matched (docs/dds.md).
 
-    cell = Cell("my_cell_program")
+    cell = Cell("my_cell_program")              # or Cell("program", namespace="cell2")
     cell.wait_ready(10.0, actions=("detect_plane", "align_plane"))
     status, result, error = cell.detect(wrist_step=math.radians(30.0))
     status, result, error = cell.align(reference_angle=math.radians(5.0))
@@ -37,7 +37,9 @@ def latched_qos():
 
 
 class Cell:
-    def __init__(self, name: str = "hlrf_cell"):
+    def __init__(self, name: str = "hlrf_cell", namespace: str = ""):
+        """``namespace``: the cell's ROS namespace (bringup --namespace); every name this
+        client uses is relative, so it talks to that cell's nodes only."""
         import rclpy
         from rclpy.context import Context
 
@@ -46,7 +48,8 @@ class Cell:
         self._rclpy = rclpy
         self.context = Context()
         rclpy.init(context=self.context)
-        self.node = rclpy.create_node(name, context=self.context)
+        self.namespace = "/" + namespace.strip("/") if namespace.strip("/") else "/"
+        self.node = rclpy.create_node(name, namespace=self.namespace, context=self.context)
         self.ec = ExecutorThread(self.node, context=self.context)
         self._lock = threading.Lock()
         self._actions: dict = {}
@@ -57,10 +60,11 @@ class Cell:
     # -- the graph ------------------------------------------------------------------------
 
     def node_names(self) -> set[str]:
-        return {n for n, _ns in self.node.get_node_names_and_namespaces()}
+        """The names of the nodes in this client's namespace."""
+        return {n for n, ns in self.node.get_node_names_and_namespaces() if ns == self.namespace}
 
     def others(self, names=HLRF_NODES, wait: float = 2.0) -> list[str]:
-        """hlrf nodes already running on this domain (they would answer our goals too)."""
+        """hlrf nodes already running in this namespace (they would answer our goals too)."""
         time.sleep(wait)  # discovery
         return sorted(self.node_names() & set(names))
 

@@ -41,8 +41,31 @@ DEFAULT_TOPICS = [
 ]
 
 
+# Topics that stay global when a cell runs under a namespace (ROS convention: tf and the
+# diagnostics aggregator see every cell).
+GLOBAL_TOPICS = ("/tf", "/tf_static", "/diagnostics", "/clock")
+
+
 class UsageError(BagError):
     pass
+
+
+def in_namespace(topic: str, namespace: str) -> str:
+    """``topic`` (absolute) as the cell under ``namespace`` names it: /scan -> /cell2/scan;
+    the global topics stay."""
+    ns = namespace.strip("/")
+    if not ns or topic in GLOBAL_TOPICS:
+        return topic
+    return f"/{ns}{topic}"
+
+
+def _namespace(args) -> str:
+    from hlrf_common.params import namespace_problem
+
+    ns = getattr(args, "namespace", "") or ""
+    if ns and namespace_problem(ns):
+        raise UsageError(namespace_problem(ns))
+    return ns.strip("/")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -96,6 +119,13 @@ def _parser() -> _Parser:
         help="write the open chunk out after S s (default 1): what a killed recorder loses",
     )
     r.add_argument("--no-compression", action="store_true", help="chunks without zstd")
+    r.add_argument(
+        "--namespace",
+        default="",
+        metavar="NS",
+        help="the default topics of the cell under NS (/NS/scan, ...; /tf, /tf_static and "
+        "/diagnostics stay global)",
+    )
     r.epilog = "default topics: " + " ".join(DEFAULT_TOPICS)
 
     p = sub.add_parser("play", help="publish a bag's messages (a ROS 2 node)")
@@ -139,6 +169,13 @@ def _parser() -> _Parser:
         "passive DetectPlane goal would assemble it",
     )
     d.add_argument("--params", metavar="FILE", help="plane_detector parameters (ROS YAML)")
+    d.add_argument(
+        "--namespace",
+        default="",
+        metavar="NS",
+        help="a recording of the cell under NS: its topics /NS/scan, /NS/joint_states, "
+        "/NS/sim/plane and its frames NS/... (frame_prefix), unless given",
+    )
     d.add_argument("--scan-topic", default="/scan")
     d.add_argument("--joint-topic", default="/joint_states")
     d.add_argument("--truth-topic", default="/sim/plane")
@@ -172,7 +209,14 @@ def cmd_record(args, ros_args) -> int:
         raise BagError(f"{out.parent} does not exist")
     if args.chunk_size <= 0:
         raise UsageError(f"--chunk-size must be > 0 bytes, got {args.chunk_size}")
-    topics = None if args.all else [_topic(t) for t in (args.topics or DEFAULT_TOPICS)]
+    ns = _namespace(args)
+    topics = (
+        None
+        if args.all
+        else [_topic(t) for t in args.topics]
+        if args.topics
+        else [in_namespace(t, ns) for t in DEFAULT_TOPICS]
+    )
     from hlrf_common.node_main import main as run_node
 
     from .record_node import Recorder
@@ -237,12 +281,19 @@ def cmd_detect(args) -> int:
         json_lines,
     )
 
+    ns = _namespace(args)
+
+    def topic(given: str, default: str) -> str:
+        t = _topic(given)
+        return in_namespace(t, ns) if t == default else t
+
     opts = DetectOptions(
-        scan_topic=_topic(args.scan_topic),
-        joint_topic=_topic(args.joint_topic),
-        truth_topic=_topic(args.truth_topic),
+        scan_topic=topic(args.scan_topic, "/scan"),
+        joint_topic=topic(args.joint_topic, "/joint_states"),
+        truth_topic=topic(args.truth_topic, "/sim/plane"),
+        move_status_topic=in_namespace("/move_wrist/_action/status", ns),
     )
-    cfg = detector_config(args.params)
+    cfg = detector_config(args.params, frame_prefix=f"{ns}/" if ns else "")
     bag = Bag(args.bag)
     for line in bag.damage_summary():
         _err(f"warning: {line}")

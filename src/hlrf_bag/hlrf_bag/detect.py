@@ -70,13 +70,19 @@ def check_topics(bag: Bag, opts: DetectOptions) -> tuple[int, str] | None:
     return None
 
 
-def detector_config(params_file=None) -> DetectorConfig:
+def detector_config(params_file=None, frame_prefix: str = "") -> DetectorConfig:
     """plane_detector's configuration: its defaults, or a parameter file's ``plane_detector``
-    section (BagError naming the file and the bad or unknown key)."""
+    section (BagError naming the file and the bad or unknown key); ``frame_prefix`` (a cell's
+    namespace, hlrf_bag detect --namespace) where the file gives none."""
     try:
-        if params_file is None:
-            return DetectorConfig.from_values({})
-        return DetectorConfig.from_params_file(params_file)
+        cfg = (
+            DetectorConfig.from_values({})
+            if params_file is None
+            else DetectorConfig.from_params_file(params_file)
+        )
+        if frame_prefix and not cfg.values["frame_prefix"]:
+            cfg = DetectorConfig.from_values({**cfg.values, "frame_prefix": frame_prefix})
+        return cfg
     except ConfigError as e:
         raise BagError(f"--params {e}") from None
 

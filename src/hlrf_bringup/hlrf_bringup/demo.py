@@ -159,11 +159,12 @@ def run_graph(args) -> int:
         ["-p", f"method:={args.method}"],
         log=log,
         output=out,
+        namespace=args.namespace,
     )
     client = None
     code = 0
     try:
-        client = Cell("hlrf_demo")
+        client = Cell("hlrf_demo", namespace=args.namespace)
         busy = client.others()
         if busy:
             print(
@@ -198,6 +199,7 @@ def run_graph(args) -> int:
                 ],
                 log=log,
                 output=out,
+                namespace=args.namespace,
             )
             client.forget("sim/plane")
             with sim:
@@ -213,7 +215,7 @@ def run_graph(args) -> int:
                 # /move_wrist and /scan discovered, so DDS discovery is not timed as sweep.
                 try:
                     client.wait_ready(
-                        30.0, actions=("move_wrist",), topics=("/scan", "/joint_states")
+                        30.0, actions=("move_wrist",), topics=("scan", "joint_states")
                     )
                 except CellError as e:
                     print(f"demo: sim_node: {e}", file=sys.stderr)
@@ -315,7 +317,7 @@ def run_alignment_phase(args, client, params, log, out) -> int:
             f"noise:={'uniform' if args.noise > 0 else 'none'}",
         ]
         client.forget("sim/plane")
-        with Graph(nodes, params, ros_args, log=log, output=out):
+        with Graph(nodes, params, ros_args, log=log, output=out, namespace=args.namespace):
             try:
                 if wait_truth(client, tilt, 30.0) is None:
                     raise CellError("/sim/plane not published within 30 s")
@@ -401,10 +403,11 @@ def run_bag(args) -> int:
         ["-p", "use_sim_time:=true", "-p", f"method:={args.method}"],
         log=log,
         output=out,
+        namespace=args.namespace,
     )
     client = player = None
     try:
-        client = Cell("hlrf_demo")
+        client = Cell("hlrf_demo", namespace=args.namespace)
         busy = client.others()
         if busy:
             print(f"demo: {', '.join(busy)} already running on this domain", file=sys.stderr)
@@ -540,8 +543,18 @@ def main(argv=None) -> int:
         default=5.0,
         help="θref of the converging alignment loop in degrees (default 5)",
     )
+    ap.add_argument(
+        "--namespace",
+        default="",
+        metavar="NS",
+        help="run the demo's graphs under the ROS namespace NS (another cell may run beside it)",
+    )
     args = ap.parse_args(argv)
+    from hlrf_common.params import namespace_problem
     from hlrf_perception.estimators import METHODS
+
+    if args.namespace and namespace_problem(args.namespace):
+        ap.error(namespace_problem(args.namespace))
 
     if args.method not in METHODS:
         ap.error(f"--method must be one of {sorted(METHODS)}, got {args.method!r}")

@@ -11,6 +11,8 @@ node dies the others are stopped too and the exit code says so.
     bringup --graph serial-sim  # the real drivers (urg_node, wrist_node) against the sim's
                                 # emulated SCIP 2.0 sensor and Dynamixel servo on pseudo-terminals
     bringup --params my.yaml    # your parameter file instead of the package's
+    bringup --namespace cell2   # the graph under /cell2 (topics, actions, services), its frames
+                                # named cell2/... on the global /tf; several cells share a domain
     bringup --graph hardware --managed
                                 # the drivers (managed nodes) start unconfigured; bringup
                                 # configures and activates urg_node, then wrist_node, and stops
@@ -55,6 +57,8 @@ GRAPHS = {
 
 # The managed (lifecycle) nodes, in the order --managed brings them up.
 MANAGED = ("urg_node", "wrist_node")
+# The nodes that name tf frames (their tables have frame_prefix: hlrf_common.params).
+FRAME_NODES = ("sim_node", "urg_node", "plane_detector", "frames")
 
 
 def managed_specs(specs):
@@ -67,7 +71,7 @@ def managed_specs(specs):
     )
 
 
-def bring_up_managed(names, log=sys.stderr, timeout: float = 15.0) -> None:
+def bring_up_managed(names, log=sys.stderr, timeout: float = 15.0, namespace: str = "") -> None:
     """configure, then activate, each managed node of ``names`` in order, from a client node of
     this process (its own context, gone afterwards). LifecycleError or ClientTimeout says which
     node and transition failed."""
@@ -84,8 +88,9 @@ def bring_up_managed(names, log=sys.stderr, timeout: float = 15.0) -> None:
     node = rclpy.create_node("hlrf_bringup_manager", context=context)
     ec = ExecutorThread(node, context=context)
     try:
+        ns = namespace.strip("/")
         LifecycleClient(ec, node).bring_up(
-            [n for n in MANAGED if n in names],
+            [f"/{ns}/{n}" if ns else n for n in MANAGED if n in names],
             log=lambda t: print(f"[bringup] {t}", file=log, flush=True),
             timeout=timeout,
         )
@@ -126,6 +131,31 @@ def die_with_parent():
     import ctypes
 
     ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+def namespaced_params(path: Path, namespace: str) -> Path:
+    """A copy of the parameter file ``path`` whose node sections (``sim_node:``) are named for
+    the namespace (``/cell2/sim_node:``): rcl matches a section to the fully qualified node
+    name, so a namespaced node would otherwise start with its defaults. The copy is a temporary
+    file; sections already qualified (``/...``) are kept as they are."""
+    import tempfile
+
+    import yaml
+
+    from hlrf_common.safe_yaml import YamlInputError, load_file
+
+    try:
+        doc = load_file(path)
+    except YamlInputError as e:
+        raise SystemExit(f"bringup: {e}") from None
+    if not isinstance(doc, dict):
+        raise SystemExit(f"bringup: {path} is not a ROS 2 parameter file (a mapping of nodes)")
+    ns = namespace.strip("/")
+    out = {(k if str(k).startswith("/") else f"/{ns}/{k}"): v for k, v in doc.items()}
+    fd, name = tempfile.mkstemp(prefix=f"hlrf-{ns.replace('/', '-')}-", suffix=".yaml")
+    with os.fdopen(fd, "w") as f:
+        yaml.safe_dump(out, f, sort_keys=False)
+    return Path(name)
 
 
 def spawn(argv, env=None, stdout=None) -> subprocess.Popen:
@@ -187,15 +217,21 @@ class Graph:
         log=sys.stderr,
         env=None,
         output=None,
+        namespace: str = "",
     ):
         """``extra_ros_args`` go to every node; ``output``: a file for the nodes' stdout and
-        stderr (default: this process's)."""
+        stderr (default: this process's); ``namespace``: every node under it (``__ns``), the
+        nodes that name frames with ``frame_prefix`` ``NAMESPACE/``."""
         self.specs = list(specs)
         self.params_file = params_file
+        self._own_params = None
+        if namespace.strip("/") and params_file is not None:
+            self.params_file = self._own_params = namespaced_params(params_file, namespace)
         self.extra_ros_args = list(extra_ros_args)
         self.log = log
         self.env = env
         self.output = output
+        self.namespace = namespace.strip("/")
         self.procs: list[tuple[NodeSpec, subprocess.Popen]] = []
         self._waves: list[list[tuple[NodeSpec, subprocess.Popen]]] = []  # one per launch()
 
@@ -210,6 +246,10 @@ class Graph:
             if self.params_file is not None:
                 argv += ["--params-file", str(self.params_file)]
             argv += self.extra_ros_args + list(spec.ros_args)
+            if self.namespace:
+                argv += ["-r", f"__ns:=/{self.namespace}"]
+                if spec.executable in FRAME_NODES:
+                    argv += ["-p", f"frame_prefix:={self.namespace}/"]
             proc = spawn(argv, env=self.env, stdout=self.output)
             self.procs.append((spec, proc))
             wave.append((spec, proc))
@@ -227,6 +267,9 @@ class Graph:
         ~2 s), then SIGTERM, then SIGKILL to those still running. True when every node exited
         on the SIGINT with code 0; False if one had to be killed or failed."""
         clean = True
+        if self._own_params is not None:
+            self._own_params.unlink(missing_ok=True)
+            self._own_params = None
         # The last launched first: the drivers stop (and turn the servo's torque off) while the
         # emulated devices they talk to, launched before them, still run.
         for wave in reversed(self._waves):
@@ -321,7 +364,18 @@ def main(argv=None) -> int:
         help="start the drivers (urg_node, wrist_node: lifecycle nodes) unconfigured and "
         "configure and activate them in order; stop the graph if a transition fails",
     )
+    ap.add_argument(
+        "--namespace",
+        default="",
+        metavar="NS",
+        help="run the graph under the ROS namespace NS (e.g. cell2), its frames named NS/...; "
+        "/tf, /tf_static and /diagnostics stay global",
+    )
     args, ros_args = ap.parse_known_args(argv)
+    from hlrf_common.params import namespace_problem
+
+    if args.namespace and namespace_problem(args.namespace):
+        ap.error(namespace_problem(args.namespace))
     params = args.params or default_params(args.graph)
     if not params.is_file():
         ap.error(f"parameter file {params} does not exist")
@@ -352,7 +406,7 @@ def main(argv=None) -> int:
     dds.apply(environ=env)  # hlrf's Fast DDS profile for every node (docs/dds.md)
     if args.managed:
         specs = managed_specs(specs)
-    graph = Graph(specs, params, ros_args, env=env)
+    graph = Graph(specs, params, ros_args, env=env, namespace=args.namespace)
     code = 0
     scratch = None
     try:
@@ -372,7 +426,7 @@ def main(argv=None) -> int:
         if args.managed:
             names = {s.executable for s, _p in graph.procs}
             try:
-                bring_up_managed(names)
+                bring_up_managed(names, namespace=args.namespace)
             except Exception as e:  # noqa: BLE001 - LifecycleError, ClientTimeout: say which
                 print(f"[bringup] --managed: {e}; stopping the graph", file=sys.stderr, flush=True)
                 code = 1

@@ -48,7 +48,9 @@ class Param:
     """One parameter. ``lo``/``hi`` bound numbers (and each element of a number list), closed
     unless ``lo_open``/``hi_open``; ``choices`` restricts the values (any type); ``length``
     fixes a list's length (``min_length`` bounds it); ``nonempty`` refuses an empty string;
-    ``read_only`` parameters cannot change after start; ``tighten`` ("down" or "up") makes a
+    ``read_only`` parameters cannot change after start; ``frame`` marks a tf frame id (the
+    node's ``frame_prefix``, added to the table with the first such parameter, goes before it
+    wherever the node uses it: :meth:`ParamTable.resolved`); ``tighten`` ("down" or "up") makes a
     safety limit that a run-time change may only tighten (a lower maximum, a higher minimum):
     any process on the domain can set parameters, so widening one needs a restart with a new
     parameter file; ``check(value) -> reason or None`` adds a rule."""
@@ -66,6 +68,7 @@ class Param:
     nonempty: bool = False
     read_only: bool = False
     tighten: str | None = None
+    frame: bool = False
     allow_nonfinite: bool = False
     check: Callable[[Any], str | None] | None = None
     kind: type = field(init=False, repr=False, compare=False)
@@ -175,6 +178,16 @@ class Param:
         return None
 
 
+FRAME_PREFIX = Param(
+    "frame_prefix",
+    "",
+    "put before every frame id this node uses (e.g. 'cell2/' for the cell under the namespace "
+    "cell2: /tf is global, so each cell's frames need names of their own); bringup --namespace "
+    "sets it",
+    read_only=True,
+)
+
+
 class ParamTable:
     """The parameters of one node, in declaration order, and the rules that span several
     (``checks``: callables taking the full value dict, returning a reason or None)."""
@@ -184,6 +197,9 @@ class ParamTable:
         params: Sequence[Param],
         checks: Sequence[Callable[[Mapping[str, Any]], str | None]] = (),
     ):
+        params = list(params)
+        if any(p.frame for p in params) and not any(p.name == "frame_prefix" for p in params):
+            params.append(FRAME_PREFIX)
         self.params = {p.name: p for p in params}
         if len(self.params) != len(params):
             raise TypeError("duplicate parameter names")
@@ -240,6 +256,29 @@ class ParamTable:
         new = self.validate({**current, **changes})
         return new, {k for k in new if new[k] != current.get(k)}
 
+    def resolved(self, values: Mapping[str, Any], name: str):
+        """``values[name]`` as the node uses it: a frame id (``frame=True``) with the node's
+        ``frame_prefix`` before it (e.g. ``cell2/laser`` for a cell under the namespace cell2:
+        /tf is global, so each cell's frames need names of their own)."""
+        v = values[name]
+        p = self.params.get(name)
+        if p is not None and p.frame:
+            return f"{values.get('frame_prefix', '')}{v}"
+        return v
+
     def describe(self) -> list[tuple[str, str, str, str]]:
         """(name, default, constraints, description) rows, for documentation tables."""
         return [(p.name, repr(p.default), p.range_text(), p.description) for p in self]
+
+
+def namespace_problem(ns: str) -> str | None:
+    """Why ``ns`` is not a ROS namespace a cell can live under (None: it is). Segments of
+    letters, digits and underscores, each starting with a letter ("cell2", "yard/cell2")."""
+    import re
+
+    if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*", ns.strip("/")):
+        return (
+            f"namespace {ns!r}: use segments of letters, digits and _ that start with a "
+            "letter, e.g. cell2 or yard/cell2"
+        )
+    return None

@@ -90,8 +90,10 @@ class NodeParams:
         node.add_post_set_parameters_callback(self._apply)
 
     def __getattr__(self, name):
+        """A value as the node uses it (a frame id with the node's frame_prefix)."""
         try:
-            return self.__dict__["_values"][name]
+            values = self.__dict__["_values"]
+            return self.__dict__["_table"].resolved(values, name)
         except KeyError:
             raise AttributeError(name) from None
 

@@ -77,7 +77,7 @@ TABLE = ParamTable(
             "other SCIP rates are probed if the sensor is silent",
             check=_scip_baud,
         ),
-        Param("laser_frame_id", "laser", "header.frame_id of the scans"),
+        Param("laser_frame_id", "laser", "header.frame_id of the scans", frame=True),
         Param(
             "angle_min",
             -math.pi,

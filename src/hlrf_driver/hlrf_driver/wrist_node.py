@@ -183,7 +183,7 @@ class WristNode(ManagedNode):
         # Depth: 2 s of samples, so a burst sent after a write that blocked reaches a reliable
         # subscriber whole (with 10, a 0.5 s block lost samples from the history).
         self._joint_pub = self.create_publisher(JointState, "joint_states", JOINT_STATES_DEPTH)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._device: Optional[NodeDevice] = None
         self.create_timer(1.0, self._publish_diagnostics)
         self.move = self.goal_server(MoveWrist, "move_wrist", self._run_move, policy="preempt")

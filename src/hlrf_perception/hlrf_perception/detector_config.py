@@ -135,12 +135,14 @@ TABLE = ParamTable(
             "wrist_link",
             "frame {W} of the published plane and cloud",
             nonempty=True,
+            frame=True,
         ),
         Param(
             "laser_frame",
             "laser",
             "header.frame_id a /scan must carry (others are dropped)",
             nonempty=True,
+            frame=True,
         ),
         Param(
             "move_timeout",
@@ -257,7 +259,13 @@ TABLE = ParamTable(
             hi=100000,
             tighten="down",
         ),
-        Param("base_frame", "base_link", "frame of /wrist_pose and /plane_base", nonempty=True),
+        Param(
+            "base_frame",
+            "base_link",
+            "frame of /wrist_pose and /plane_base",
+            nonempty=True,
+            frame=True,
+        ),
         Param(
             "pose_tolerance",
             1.0,
@@ -443,8 +451,9 @@ class DetectorConfig:
             raise ConfigError(f"{Path(path)}: {e}") from None
 
     def __getattr__(self, name):
+        """A value as the detector uses it (a frame id with its frame_prefix)."""
         try:
-            return self.values[name]
+            return TABLE.resolved(self.values, name)
         except KeyError:
             raise AttributeError(name) from None
 

@@ -40,11 +40,27 @@ TABLE = ParamTable(
         Param(
             "joint_name", "wrist_joint", "joint in /joint_states that turns the LRF", nonempty=True
         ),
-        Param("base_frame", "base_link", "frame of /wrist_pose", nonempty=True),
-        Param("wrist_frame", "wrist_link", "the wrist at angle 0 ({W})", nonempty=True),
-        Param("mount_frame", "laser_mount", "turns with the wrist joint about z_w", nonempty=True),
-        Param("laser_frame", "laser", "the LRF ({S}), the frame of /scan", nonempty=True),
-        Param("plate_frame", "plate", "the last plate found (in base_frame)", nonempty=True),
+        Param("base_frame", "base_link", "frame of /wrist_pose", nonempty=True, frame=True),
+        Param(
+            "wrist_frame", "wrist_link", "the wrist at angle 0 ({W})", nonempty=True, frame=True
+        ),
+        Param(
+            "mount_frame",
+            "laser_mount",
+            "turns with the wrist joint about z_w",
+            nonempty=True,
+            frame=True,
+        ),
+        Param(
+            "laser_frame", "laser", "the LRF ({S}), the frame of /scan", nonempty=True, frame=True
+        ),
+        Param(
+            "plate_frame",
+            "plate",
+            "the last plate found (in base_frame)",
+            nonempty=True,
+            frame=True,
+        ),
         Param(
             "stamp_max_age",
             2.0,
