@@ -48,6 +48,34 @@ def test_a_continuous_sweep_gives_the_plane_with_every_scan_on_the_way(procs, ro
     assert max(det.collected()) >= 90  # feedback per scan
 
 
+def test_a_continuous_sweep_starts_from_the_nearer_end_of_its_span(procs, ros):
+    """A loop measuring again (AlignPlane's fast loop) finds the wrist where the last sweep
+    ended: the next continuous goal over the same span sweeps back from there instead of first
+    turning the wrist across the whole span, and gives the same plate."""
+    from action_msgs.msg import GoalStatus
+
+    start_graph(procs, ros, sim_params={**WRIST, "plate_tilt": R(20.0), "seed": 9})
+    truth = true_plane(ros)
+    det = Detect(ros)
+    runs = []
+    for _ in range(2):
+        t0 = time.monotonic()
+        res = det.run(mode="continuous", velocity=2.0)
+        runs.append((res, time.monotonic() - t0))
+        assert res.status == GoalStatus.STATUS_SUCCEEDED, res.result.message
+    (a, ta), (b, tb) = runs
+    wa, wb = np.asarray(a.result.wrist_angles), np.asarray(b.result.wrist_angles)
+    assert wa[0] < R(10) and wa[-1] > R(290)  # 0 -> 300 deg
+    assert wb[0] > R(290) and wb[-1] < R(10)  # then 300 -> 0 deg, from where it stood
+    overshoot = 0.01616 * WRIST["wrist_max_acceleration"] * 0.02**2
+    assert np.all(np.diff(wb) <= overshoot), np.diff(wb).max()
+    for r in (a, b):
+        assert error_deg(r.result.plane, truth) < bound(MEAN_ERR_10DEG_FULL)
+    # No return move: the second goal takes no longer than the first (which started at rest
+    # at 0 deg, already at its end).
+    assert tb < ta + 0.5, (ta, tb)
+
+
 def test_a_round_trip_measures_the_clock_latency(procs, ros):
     from action_msgs.msg import GoalStatus
 

@@ -30,7 +30,7 @@ def check_rows(stdout, tilts):
 @pytest.mark.graph
 @pytest.mark.timeout(360)
 def test_demo_runs_the_graph_and_prints_planes_within_0_2_degrees():
-    # About 80 s on the 2-core machine (four 36-stop sweeps and two Fig. 4 loops).
+    # About 80 s on the 2-core machine (four 36-stop sweeps and three Fig. 4 loops).
     r = run_demo(timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "sim_node + plane_detector as separate processes" in r.stdout
@@ -43,6 +43,25 @@ def test_demo_runs_the_graph_and_prints_planes_within_0_2_degrees():
     # Em = 3 deg plus the first measurement's error; the accepted plane (11 scans, PCA) has a
     # normal error of 0.08 deg mean, 0.04 deg sd (calibrate --plain).
     assert m and abs(float(m.group(1)) - 3.0) < 0.4 and float(m.group(2)) < 0.3, r.stdout
+    # Issue 20: the fast loop (continuous sweeps, the second from where the first ended)
+    # converges in under half the stop-and-go loop's wall time, measured in the same run, and
+    # its accepted plane is no less certain (the normal's sd, from the covariance) and within
+    # the bound of its error.
+    side = re.search(
+        r"the continuous loop took ([\d.]+) s, the stop-and-go loop ([\d.]+) s \(([\d.]+)×\); "
+        r"error of the accepted plane ([\d.]+)° against ([\d.]+)°",
+        r.stdout,
+    )
+    assert side, r.stdout
+    t_cont, t_sg = float(side.group(1)), float(side.group(2))
+    assert t_cont < 0.5 * t_sg, side.group(0)
+    assert float(side.group(4)) < 0.3, side.group(0)
+    loops = r.stdout.split("Fig. 4 loop, ")
+    sd = {}
+    for loop in loops[1:]:
+        last = [ln.split() for ln in loop.splitlines() if re.match(r"\s+\d+\s+[\d.]+\s", ln)][-1]
+        sd[loop.split(" (")[0]] = float(last[2])
+    assert sd["converging, continuous sweeps"] <= sd["converging"], sd
 
 
 def test_offline_demo_prints_the_paper_sweep_plane_within_0_2_degrees():

@@ -293,12 +293,24 @@ def run_alignment_phase(args, client, params, log, out) -> int:
     from .graph import Graph, NodeSpec
 
     tilt = math.radians(args.align_tilt)
-    cases = [("converging", args.reference, True), ("non-converging", 2.0, False)]
+    # The paper's stop-and-go loop, converging and not, then the fast loop (issue 20): each
+    # measurement one continuous sweep at CONTINUOUS_VELOCITY, timed beside the first.
+    cases = [
+        ("converging", args.reference, True, "stop_and_go"),
+        ("non-converging", 2.0, False, "stop_and_go"),
+        ("converging, continuous sweeps", args.reference, True, "continuous"),
+    ]
     code = 0
-    for name, ref_deg, expect_success in cases:
+    timed = {}
+    for name, ref_deg, expect_success, mode in cases:
+        sweep = (
+            "Δθw = 30° over 0..300°"
+            if mode == "stop_and_go"
+            else f"continuous 0..300° at {CONTINUOUS_VELOCITY:g} rad/s"
+        )
         print(
             f"\nFig. 4 loop, {name} (/align_plane): plate at θp = {args.align_tilt:g}°, Em = "
-            f"3°, θref = {ref_deg:g}°, Δθw = 30° over 0..300°, {args.method}",
+            f"3°, θref = {ref_deg:g}°, {sweep}, {args.method}",
             flush=True,
         )
         nodes = [NodeSpec("hlrf_sim", "sim_node"), NodeSpec("hlrf_alignment", "alignment_server")]
@@ -328,6 +340,8 @@ def run_alignment_phase(args, client, params, log, out) -> int:
             goal = AlignPlane.Goal()
             goal.reference_angle, goal.max_iterations = math.radians(ref_deg), 5
             goal.method, goal.wrist_step = args.method, math.radians(30.0)
+            if mode == "continuous":
+                goal.mode, goal.velocity, goal.wrist_step = mode, CONTINUOUS_VELOCITY, 0.0
             t0 = time.monotonic()
             status, r, err = client.align(goal, timeout=300.0)
             elapsed = time.monotonic() - t0
@@ -352,9 +366,21 @@ def run_alignment_phase(args, client, params, log, out) -> int:
                 f"  true plate angle now {math.degrees(truth.plane_angle):.3f}°, error of the "
                 f"accepted plane {e:.4f}°"
             )
+            if expect_success:
+                timed[mode] = (elapsed, e)
         if r.success != expect_success:
             code = 1
+    if len(timed) == 2:
+        (ts, es), (tc, ec) = timed["stop_and_go"], timed["continuous"]
+        print(
+            f"\nside by side, θp = {args.align_tilt:g}°: the continuous loop took {tc:.1f} s, "
+            f"the stop-and-go loop {ts:.1f} s ({tc / ts:.2f}×); error of the accepted plane "
+            f"{ec:.4f}° against {es:.4f}°"
+        )
     return code
+
+
+CONTINUOUS_VELOCITY = 4.0  # rad/s of the fast loop's sweeps (demo.yaml's wrist: at most 4)
 
 
 def run_bag(args) -> int:

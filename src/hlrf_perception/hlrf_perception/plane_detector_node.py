@@ -411,13 +411,26 @@ class PlaneDetector(HlrfNode):
         scan_time = 0.025
         fb.scans_total = int(round((per_pass + 1.0) / scan_time)) * (2 if plan.round_trip else 1)
         session.publish_feedback(goal_handle, fb)
-        # To the start, at rest (at the wrist's own speed).
-        await self._move_to(plan.start, scope, session)
-        t_from, _pos = await self._settled(plan.start, scope, session)
+        # From the nearer end of start..end (the same span either way: the scans are placed by
+        # their stamps): a loop that measures again where the last sweep ended does not first
+        # turn the wrist back across the whole span.
+        first, last = plan.start, plan.end
+        j = await self._until(
+            lambda: session.joint,
+            p.settle_timeout,
+            scope,
+            session.watch,
+            lambda: f"no usable /joint_states of {p.joint_name} to start the sweep from",
+        )
+        if abs(j.position - plan.end) < abs(j.position - plan.start):
+            first, last = plan.end, plan.start
+        # To the first end, at rest (at the wrist's own speed).
+        await self._move_to(first, scope, session)
+        t_from, _pos = await self._settled(first, scope, session)
         # The scans must flow before the wrist turns (a driver still connecting would leave
         # the motion unseen): one usable scan stamped after the settle first.
-        await self._next_scan(t_from, plan.start, 0, 1, scope, session)
-        passes = [plan.end] + ([plan.start] if plan.round_trip else [])
+        await self._next_scan(t_from, first, 0, 1, scope, session)
+        passes = [last] + ([first] if plan.round_trip else [])
         windows = []
         base = len(session.scans)
         session.on_scan = lambda: self._continuous_feedback(goal_handle, session, fb, base)
