@@ -45,3 +45,52 @@ def test_the_robot_program_reports_an_outcome_it_must_not_act_on(procs, ros):
 def test_the_robot_program_refuses_bad_arguments():
     r = run_example("--reference", "-1", timeout=60)
     assert r.returncode == 2 and "--reference" in r.stderr, r.stderr
+
+
+def test_the_robot_side_example_serves_align_move_and_pose_from_a_robot_driver(procs, ros):
+    """examples/robot_side.py in place of the sim's own robot services: the sim plays a robot
+    driver (its /move_tool and /wrist_pose renamed robot_driver/move_to_pose and
+    robot_driver/pose, its /align_tool hidden), the example serves /align_tool, /move_tool and
+    /wrist_pose from them, and the robot program's Fig. 4 loop converges through it."""
+    import math
+
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from harness import executable
+    from hlrf_interfaces.msg import Plane
+
+    procs.start(
+        [
+            executable("hlrf_sim", "sim_node"),
+            "--ros-args",
+            "-r",
+            "align_tool:=sim_align_tool",
+            "-r",
+            "move_tool:=robot_driver/move_to_pose",
+            "-r",
+            "wrist_pose:=robot_driver/pose",
+            "-p",
+            f"plate_tilt:={math.radians(20.0)!r}",
+        ],
+        "sim_node",
+    )
+    procs.node("hlrf_perception", "plane_detector")
+    procs.node("hlrf_alignment", "alignment_server")
+    side = procs.python(str(ROOT / "examples" / "robot_side.py"), name="robot_side")
+    ros.wait_for_nodes(
+        {"sim_node", "plane_detector", "alignment_server", "robot_side"}, timeout=40.0, procs=procs
+    )
+    r = run_example("--reference", "5")
+    assert r.returncode == 0, r.stdout + r.stderr + procs.logs()
+    assert "plate in base_link" in r.stdout, r.stdout  # /wrist_pose came through the example
+    assert "turned" in side.output(), side.output()
+    # The plate moved as the example commanded: the sim's latched truth, now near z_w.
+    truth = []
+    latched = QoSProfile(
+        depth=1,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        reliability=ReliabilityPolicy.RELIABLE,
+    )
+    ros.node.create_subscription(Plane, "sim/plane", truth.append, latched)
+    ros.wait_for(lambda: truth, 10.0, "/sim/plane")
+    assert math.degrees(truth[-1].plane_angle) < 1.0, truth[-1].plane_angle

@@ -65,6 +65,31 @@ def rot_z(a: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def axis_angle(axis, angle: float) -> np.ndarray:
+    """Rotation matrix (Rodrigues) about a unit axis."""
+    k = np.asarray(axis, dtype=float)
+    k = k / np.linalg.norm(k)
+    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * kx + (1.0 - math.cos(angle)) * (kx @ kx)
+
+
+def rotation_between(a, b) -> np.ndarray:
+    """The smallest rotation taking unit vector a onto unit vector b."""
+    a = np.asarray(a, dtype=float) / np.linalg.norm(a)
+    b = np.asarray(b, dtype=float) / np.linalg.norm(b)
+    c = np.cross(a, b)
+    s = np.linalg.norm(c)
+    ang = math.atan2(s, float(a @ b))
+    if s < 1e-15:
+        if a @ b > 0:
+            return np.eye(3)
+        perp = np.cross(a, [1.0, 0.0, 0.0])
+        if np.linalg.norm(perp) < 1e-6:
+            perp = np.cross(a, [0.0, 1.0, 0.0])
+        return axis_angle(perp, math.pi)
+    return axis_angle(c / s, ang)
+
+
 def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """Rotation of fixed-axis roll (x), pitch (y), yaw (z), as in URDF and tf2: Rz @ Ry @ Rx."""
     return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hlrf_geometry.geometry import axis_angle, rotation_between
+
 from .world import Plate
 
 EM_MODES = ("fixed", "uniform")
@@ -29,31 +31,6 @@ EM_MODES = ("fixed", "uniform")
 
 class AlignmentError(ValueError):
     """An alignment request the manipulator refuses."""
-
-
-def axis_angle(axis, angle: float) -> np.ndarray:
-    """Rotation matrix (Rodrigues) about a unit axis."""
-    k = np.asarray(axis, dtype=float)
-    k = k / np.linalg.norm(k)
-    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + math.sin(angle) * kx + (1.0 - math.cos(angle)) * (kx @ kx)
-
-
-def rotation_between(a, b) -> np.ndarray:
-    """The smallest rotation taking unit vector a onto unit vector b."""
-    a = np.asarray(a, dtype=float) / np.linalg.norm(a)
-    b = np.asarray(b, dtype=float) / np.linalg.norm(b)
-    c = np.cross(a, b)
-    s = np.linalg.norm(c)
-    ang = math.atan2(s, float(a @ b))
-    if s < 1e-15:
-        if a @ b > 0:
-            return np.eye(3)
-        perp = np.cross(a, [1.0, 0.0, 0.0])
-        if np.linalg.norm(perp) < 1e-6:
-            perp = np.cross(a, [0.0, 1.0, 0.0])
-        return axis_angle(perp, math.pi)
-    return axis_angle(c / s, ang)
 
 
 @dataclass(frozen=True)
