@@ -141,7 +141,7 @@ def test_max_correction_may_be_lowered_at_run_time_never_raised(procs, ros):
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import GetParameters, SetParameters
 
-    start(procs, ros)
+    start(procs, ros, sim={"plate_tilt": R(20.0)})
     set_cli = ros.node.create_client(SetParameters, "/alignment_server/set_parameters")
     get_cli = ros.node.create_client(GetParameters, "/alignment_server/get_parameters")
     ros.wait_for(lambda: set_cli.service_is_ready() and get_cli.service_is_ready(), 20, "params")
@@ -162,6 +162,12 @@ def test_max_correction_may_be_lowered_at_run_time_never_raised(procs, ros):
     assert get("max_correction") == pytest.approx(R(10.0))
     assert not set_("max_correction", before).successful  # not back up either
     assert get("max_correction") == pytest.approx(R(10.0))
+    # The next goal obeys the lowered cap: the 20-degree plate's correction is not asked for.
+    from action_msgs.msg import GoalStatus
+
+    res = Align(ros).run(ref_deg=5.0)
+    assert res.status == GoalStatus.STATUS_ABORTED and res.result.outcome == "refused"
+    assert "max_correction 10.000°" in res.result.message, res.result.message
 
 
 def test_unsound_measurements_are_repeated_once_then_refused(procs, ros):

@@ -252,3 +252,23 @@ def test_serial_sim_round_trip_measures_the_latency_the_emulator_is_given(
         f"{r.latency_sd * 1000:.3f} ms"
     )
     assert abs(r.latency + latency_ms / 1000.0) < 0.003, (r.latency, r.latency_sd)
+
+
+def test_a_lowered_max_velocity_holds_for_the_next_goal(procs, ros):
+    """Issue 20: max_velocity lowered at run time (it may not be raised): the next continuous
+    goal faster than the new limit is refused naming it; one within it runs."""
+    from action_msgs.msg import GoalStatus
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    start_graph(procs, ros, sim_params={**WRIST, "plate_tilt": R(10.0), "seed": 3})
+    cli = ros.node.create_client(SetParameters, "/plane_detector/set_parameters")
+    v = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=1.0)
+    r = ros.call(cli, SetParameters.Request(parameters=[Parameter(name="max_velocity", value=v)]))
+    assert r.results[0].successful, r.results[0].reason
+    det = Detect(ros)
+    res = det.run(mode="continuous", velocity=2.0)
+    assert res.status == GoalStatus.STATUS_ABORTED, res.result.message
+    assert res.result.error == "bad_goal" and "max_velocity" in res.result.message
+    res = det.run(mode="continuous", velocity=1.0)
+    assert res.status == GoalStatus.STATUS_SUCCEEDED, res.result.message

@@ -10,6 +10,7 @@ CONSOLE_SCRIPTS = [
     "bringup = hlrf_bringup.graph:main",
     "demo = hlrf_bringup.demo:main",
     "calibrate = hlrf_bringup.calibrate:main",
+    "hlrf_plan = hlrf_bringup.plan:main",
 ]
 
 setup(

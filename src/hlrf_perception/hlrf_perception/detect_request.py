@@ -119,7 +119,8 @@ def plan_detection(goal, d: DetectDefaults, methods) -> DetectPlan:
         raise GoalError(f"velocity = {velocity!r} rad/s must be > 0 (or 0 for the default)")
     if velocity > d.max_velocity:
         raise GoalError(
-            f"velocity = {velocity!r} rad/s is above the wrist's maximum {d.max_velocity!r} rad/s"
+            f"velocity = {velocity!r} rad/s is above the wrist's maximum {d.max_velocity!r} rad/s "
+            "(the detector's max_velocity)"
         )
     velocity = velocity or d.velocity
 

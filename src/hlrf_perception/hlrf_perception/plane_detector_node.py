@@ -69,6 +69,7 @@ class PlaneDetector(HlrfNode):
     def __init__(self):
         super().__init__("plane_detector", TABLE)
         self.cfg = DetectorConfig.from_values(self.p.values)  # ConfigError: refuse to start
+        self._wrist_left_at = None  # rad: where the last continuous sweep left the wrist
         # The last plane latched (a viewer or `ros2 topic echo --once /plane` that joins after
         # the goal gets it); the cloud and the marker are not: they are large or for viewers.
         self._plane_pub = self.create_publisher(Plane, "plane", LATCHED)
@@ -414,15 +415,12 @@ class PlaneDetector(HlrfNode):
         # From the nearer end of start..end (the same span either way: the scans are placed by
         # their stamps): a loop that measures again where the last sweep ended does not first
         # turn the wrist back across the whole span.
+        # (where the wrist is: this goal's first joint sample, else where the last continuous
+        # sweep left it; either way the sweep first moves to `first`, so a stale guess costs
+        # time, never a wrong sweep)
         first, last = plan.start, plan.end
-        j = await self._until(
-            lambda: session.joint,
-            p.settle_timeout,
-            scope,
-            session.watch,
-            lambda: f"no usable /joint_states of {p.joint_name} to start the sweep from",
-        )
-        if abs(j.position - plan.end) < abs(j.position - plan.start):
+        pos = session.joint.position if session.joint is not None else self._wrist_left_at
+        if pos is not None and abs(pos - plan.end) < abs(pos - plan.start):
             first, last = plan.end, plan.start
         # To the first end, at rest (at the wrist's own speed).
         await self._move_to(first, scope, session)
@@ -443,6 +441,7 @@ class PlaneDetector(HlrfNode):
                 t_to, _pos = await self._settled(target, scope, session)
                 windows.append((t_from, t_to))
                 t_from = t_to
+                self._wrist_left_at = target
         finally:
             session.on_scan = None
         await self._inputs_after(windows[-1][1], scope, session)
