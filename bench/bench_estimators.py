@@ -14,7 +14,10 @@ Resources: one core each: Open3D runs with OMP_NUM_THREADS=1 unless --peer-threa
 otherwise (with OpenMP's default it ran 4x slower on the shared 2-core machine, 4.9 vs 1.3 ms).
 
 Input: the peers get the points only. So does "msac (points only)" (an (n, 3) array: its refit
-is orthogonal least squares), the like-for-like row that the Open3D targets use. Our estimators
+takes each point's beam as the ray from the frame origin, the wrist, and fits in range space, as
+an LRF's noise lies along its beams; until 2026-12-22 it was orthogonal least squares, 0.015°
+less accurate than Open3D's regression refit on clean sweeps), the like-for-like row that the
+Open3D targets use. Our estimators
 that are given the Sweep also use each point's beam (origin, direction): the range-space refits
 (range_ml, msac's default) use the sensor model, which Open3D cannot; they are reported as their
 own rows, not as the comparison.
@@ -335,7 +338,7 @@ def main(argv=None) -> int:
         + f"; Open3D threads: {os.environ.get('OMP_NUM_THREADS', 'OpenMP default (one per core)')}"
     )
 
-    MSAC_PTS = "msac (points only, PCA refit)"
+    MSAC_PTS = "msac (points only, ray refit)"
     MSAC_ML = "msac (Sweep: range_ml refit, sensor model)"
     RANGE_ML = "range_ml (Sweep: sensor model)"
     HOUGH = "hough (0.01° final, refit)"

@@ -92,8 +92,8 @@ MUTATIONS = (
     Mutation(
         "msac-skips-range-ml-refit",
         PD + "ransac.py",
-        '    use_ml = refit == "range_ml" or (refit == "auto" and sweep is not None)\n',
-        '    use_ml = refit == "range_ml"\n',
+        '        refit = "range_ml" if sweep is not None else "ray"\n',
+        '        refit = "pca"\n',
         (T_EST + "test_msac_range_ml_refit_is_the_range_ml_plane_on_a_clean_sweep",),
         'msac with refit="auto" on a Sweep stops at the PCA refit (no range-space ML step)',
     ),

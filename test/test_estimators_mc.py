@@ -171,3 +171,29 @@ def test_range_ml_normal_covariance_predicts_its_spread():
     pred = np.mean(covs, axis=0)
     assert np.trace(emp) == pytest.approx(np.trace(pred), rel=0.25)
     assert abs(plane.normal @ pred @ plane.normal) < 1e-3 * np.trace(pred)  # tangent to the sphere
+
+
+def test_msac_points_only_ray_refit_beats_orthogonal_least_squares():
+    """Bare points (no beams): msac's default refit takes each point's beam as the ray from the
+    frame origin and fits in range space; on the prototype geometry (d = 68.7 mm, 580 mm, high
+    incidence at the fan's ends) with Gaussian noise along the beams it is more accurate than
+    its orthogonal least-squares (PCA) refit. Paired over 4 x 100 seeded sweeps: measured
+    -0.0058° (standard error 0.0014°) on 2026-12-22; required: better by 3 standard errors."""
+    from hlrf_geometry.geometry import angle_between_normals
+    from hlrf_perception.ransac import msac_fit
+    from hlrf_sim.paper import paper_sweeps
+
+    diffs = []
+    for tilt in (0, 10, 20, 30):
+        b = paper_sweeps(math.radians(tilt), 30.0, 100, seed=[3, tilt], geometry="prototype",
+                         noise_model="gaussian", noise=0.00577)  # fmt: skip
+        for k in range(100):
+            r = b.ranges[k]
+            ok = np.isfinite(r)
+            p = (b.origins + r[:, None] * b.directions)[ok]
+            ray = angle_between_normals(msac_fit(p, seed=k).normal, b.plane.normal)
+            pca = angle_between_normals(msac_fit(p, seed=k, refit="pca").normal, b.plane.normal)
+            diffs.append(math.degrees(ray - pca))
+    d = np.asarray(diffs)
+    se = d.std(ddof=1) / math.sqrt(d.size)
+    assert d.mean() + 3.0 * se < 0.0, (d.mean(), se)

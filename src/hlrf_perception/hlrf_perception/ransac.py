@@ -135,6 +135,22 @@ def ransac_fit(
     )
 
 
+def view_beams(p: np.ndarray, viewpoint=None) -> np.ndarray:
+    """Points with unit directions from ``viewpoint`` (default the frame origin) to each: the
+    beams of points that came without them (msac's "ray" refit), as range_fit.stack_beams
+    lays them out ((6, k): the points, then the directions), built row by row."""
+    v = np.zeros(3) if viewpoint is None else np.asarray(viewpoint, dtype=float).reshape(3)
+    x6 = np.empty((6, p.shape[0]))
+    x6[:3] = p.T
+    d = x6[3:]
+    np.subtract(x6[:3], v[:, None], out=d)
+    norm = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    if not np.all(norm > 1e-9):
+        raise ValueError("msac refit='ray': a point coincides with the viewpoint")
+    d /= norm
+    return x6
+
+
 def msac_fit(
     data,
     sigma: float = DEFAULT_SIGMA,
@@ -145,6 +161,7 @@ def msac_fit(
     eval_points: int = 256,
     local_iterations: int = 4,
     lo_scale: float = 2.0,
+    refit_scale: float = 1.0,
     refit: str = "auto",
     seed=None,
     rng: np.random.Generator | None = None,
@@ -158,22 +175,37 @@ def msac_fit(
     scored first, for free (it is computed anyway for the degeneracy checks). Then local
     optimisation: a least-squares refit on the inliers of all points (the first within
     ``lo_scale`` t of the winner, then within t) and a new inlier set, repeated until the set
-    stops changing (at most ``local_iterations`` refits).
+    stops changing (at most ``local_iterations`` refits). The refits keep the points within
+    ``refit_scale`` t of their plane (default 1: t). A wider band trades robustness for
+    efficiency: on clean 4104-point sweeps with Gaussian noise (paper and prototype geometry,
+    θp 0-30°, 300 trials) the refits within 2 sigma were 2-3 % less accurate than Open3D's refit
+    of all points and 1.5 times (3 sigma) matched it, but then a second surface 14-22 mm behind
+    the plate (2.4-3.8 sigma) is let in and tilts the plane by 0.4-0.6° (test_estimators: the
+    near-surface case); a cell's jigs and the other plate of a joint are such surfaces.
 
     ``refit``: "pca" (orthogonal least squares), "range_ml" (then the range-space ML plane on
     the PCA-stable inlier set: Gauss-Newton from its PCA plane, one step per round while the set
-    changes; needs a Sweep) or "auto" (default: range_ml for a Sweep, pca for bare points).
-    ``threshold`` t defaults to 2 sigma.
+    changes; needs a Sweep), "ray" (the same Gauss-Newton for bare points, each point's beam
+    taken as the ray from ``viewpoint``, default the frame origin: the wrist, within the
+    mounting offset of the sensor) or "auto" (default: range_ml for a Sweep, ray for bare
+    points). Why "ray" for points: an LRF's noise is along its beams, and orthogonal least
+    squares (PCA) treats it as isotropic; Open3D's refit (a regression of the coordinate with
+    the largest determinant) is right for beams along that axis only. ``threshold`` t defaults
+    to 2 sigma.
     """
     t0 = time.perf_counter()
     points, sweep, viewpoint = split_input(data, viewpoint)
     p = check_points(points)
-    if refit not in ("auto", "pca", "range_ml"):
-        raise ValueError(f"refit must be 'auto', 'pca' or 'range_ml', got {refit!r}")
-    use_ml = refit == "range_ml" or (refit == "auto" and sweep is not None)
-    if use_ml:
+    if refit not in ("auto", "pca", "range_ml", "ray"):
+        raise ValueError(f"refit must be 'auto', 'pca', 'range_ml' or 'ray', got {refit!r}")
+    if refit == "auto":
+        refit = "range_ml" if sweep is not None else "ray"
+    use_ml = refit in ("range_ml", "ray")
+    if refit == "range_ml":
         check_sweep(sweep, "msac with refit='range_ml'", points_checked=True)
         u = sweep.directions
+    elif refit == "ray":
+        x6 = view_beams(p, viewpoint)
     # PCA on all points: the typed errors for coincident or collinear input, and a free first
     # hypothesis (the right one when there are no outliers).
     first = pca_fit(p)
@@ -235,8 +267,9 @@ def msac_fit(
     else:
         est, prev = pca_fit(select(p, inl)), None
     converged = False
+    band = refit_scale * thr
     for _ in range(max(1, local_iterations) - 1):
-        new = (prev if prev is not None else np.abs(p @ est.normal - est.offset)) < thr
+        new = (prev if prev is not None else np.abs(p @ est.normal - est.offset)) < band
         prev = None
         if np.array_equal(new, inl):
             converged = True
@@ -247,18 +280,19 @@ def msac_fit(
     if use_ml:
         from .range_fit import range_ml_arrays, stack_beams
 
-        x6 = stack_beams(p, u)
+        if refit == "range_ml":
+            x6 = stack_beams(p, u)
         for _ in range(max(1, local_iterations)):
             sub = x6 if inl.all() else np.compress(inl, x6, axis=1)
             n, c, cov = range_ml_arrays(sub, (n, c), max_iterations=1)
             last = p @ n - c
-            new = np.abs(last) < thr
+            new = np.abs(last) < band
             converged = np.array_equal(new, inl)
             if converged:
                 break
             inl = new
     elif not converged:
-        inl = np.abs(p @ n - c) < thr
+        inl = np.abs(p @ n - c) < band
         converged = est.num_points == np.count_nonzero(inl)
     if not converged:
         # The last plane with the spread of its own inliers (recomputed in finish).
