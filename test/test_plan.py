@@ -62,6 +62,7 @@ def test_assess_converges_refuses_and_needs_no_loop_where_the_numbers_say():
     flat = linear_curve(0.02, 0.0)
     c = assess(sg, flat, R(0.04), R(3.0), R(30.0), w)
     assert c.one_sweep_meets_et and c.measurements == 1
+    assert c.theta_ref_open and not a.theta_ref_open  # below ET over the whole range: θref >=
     none = assess(sg, linear_curve(0.2, 0.0), R(0.04), R(3.0), R(30.0), w)
     assert none.theta_ref is None and not none.meets
     assert rank([none, b, a, c])[:2] == [c, a]

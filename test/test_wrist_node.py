@@ -636,3 +636,39 @@ def test_the_servo_core_opens_pyserial_urls(tmp_path):
     finally:
         servo.close()
         srv.close()
+
+
+def test_a_lowered_speed_holds_for_the_next_move(procs, ros, tmp_path):
+    """Issue 20: the wrist's speed is a safety limit that may only be lowered at run time; after
+    lowering it, a move asking for more is refused naming max_velocity and the new speed, a move
+    without max_velocity runs at the new speed (from JointState at cruise), and raising it back
+    is refused."""
+    import numpy as np
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    GoalStatus = _status_names()
+    w = Wrist(procs, ros, tmp_path, speed=2.0)
+    cli = ros.node.create_client(SetParameters, "/wrist_node/set_parameters")
+
+    def set_speed(v):
+        pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=v)
+        req = SetParameters.Request(parameters=[Parameter(name="speed", value=pv)])
+        return ros.call(cli, req).results[0]
+
+    assert set_speed(0.8).successful
+    status, res = w.move(1.0, max_velocity=1.5)
+    assert status == GoalStatus.STATUS_ABORTED and "max_velocity" in res.message, res.message
+    assert "0.8" in res.message, res.message
+    n = len(w.joint_states)
+    status, res = w.move(2.5)
+    assert status == GoalStatus.STATUS_SUCCEEDED, res.message
+    with w._lock:
+        msgs = w.joint_states[n:]
+    t = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in msgs])
+    q = np.array([m.position[0] for m in msgs])
+    sel = (q > 0.4) & (q < 2.1)
+    assert sel.sum() >= 10, q
+    assert abs(np.polyfit(t[sel], q[sel], 1)[0] - 0.8) <= 0.08  # the lowered speed
+    r = set_speed(2.0)
+    assert not r.successful and "only be lowered" in r.reason, r.reason

@@ -118,6 +118,7 @@ class Assessment:
     worst_error: float  # rad: the largest |Eθ| + σθ up to the worst plate angle
     reason: str  # why not, or how
     bound_at_zero: float | None = None  # rad: the Cramér–Rao bound on the normal at θp = 0
+    theta_ref_open: bool = False  # the curve stays below ET over the whole range: θref >= it
 
     @property
     def meets(self) -> bool:
@@ -137,6 +138,7 @@ class Assessment:
             "converges": bool(self.converges),
             "one_sweep_meets_et": bool(self.one_sweep_meets_et),
             "theta_ref_deg": deg(self.theta_ref),
+            "theta_ref_beyond_range": bool(self.theta_ref_open),
             "measurements_expected": self.measurements,
             "time_expected_s": None if self.time is None else round(self.time, 3),
             "max_em_deg": deg(self.max_em),
@@ -166,6 +168,22 @@ def standard_error(curve: ErrorCurve) -> np.ndarray:
 
 
 def assess(
+    c: Candidate,
+    curve: ErrorCurve,
+    et: float,
+    em: float,
+    worst_tilt: float,
+    wrist: Wrist,
+    align_time: float = 1.0,
+) -> Assessment:
+    """One candidate (module doc)."""
+    a = _assess(c, curve, et, em, worst_tilt, wrist, align_time)
+    # (reference_angle returns the last calibrated angle when the curve never reaches ET)
+    a.theta_ref_open = a.theta_ref is not None and bool(np.all(curve.max_error <= et))
+    return a
+
+
+def _assess(
     c: Candidate,
     curve: ErrorCurve,
     et: float,
@@ -234,7 +252,11 @@ def verdict(assessments, et: float, budget: float | None = None) -> str:
     ok = [a for a in ranked if a.meets and (budget is None or a.time <= budget)]
     if ok:
         a = ok[0]
-        how = "one sweep" if a.one_sweep_meets_et else f"θref {math.degrees(a.theta_ref):.3f}°"
+        how = (
+            "one sweep"
+            if a.one_sweep_meets_et
+            else f"θref {'≥ ' if a.theta_ref_open else ''}{math.degrees(a.theta_ref):.3f}°"
+        )
         return (
             f"use {a.candidate.label}: {how}, {a.measurements} measurement(s), about "
             f"{a.time:.1f} s; converges for Em <= {math.degrees(a.max_em):.3f}°"

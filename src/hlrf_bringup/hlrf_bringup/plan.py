@@ -274,6 +274,7 @@ def main(argv=None) -> int:
           f"{'time [s]':>9} {'E(0) [°]':>9} {'E max [°]':>9}")  # fmt: skip
     for a in rank(assessments):
         ref = "—" if a.theta_ref is None else f"{math.degrees(a.theta_ref):.3f}"
+        ref = f"≥{ref}" if a.theta_ref_open else ref
         print(
             f"{a.candidate.label:<34} {ref:>9} {'yes' if a.converges else 'no':>6} "
             f"{math.degrees(a.max_em):10.3f} {a.measurements if a.measurements else '—':>6} "
