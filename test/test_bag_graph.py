@@ -271,6 +271,20 @@ def test_play_topics_start_and_loop(procs, ros, timed_bag):
     assert code == 2 and "/nosuch" in err
 
 
+def test_play_into_a_namespace(procs, ros, timed_bag):
+    """--namespace cell4: a root recording played into the cell under /cell4 (its topics
+    renamed, every message there), nothing on the recorded names."""
+    got = _listen(ros, ["/cell4/a", "/a"])
+    play = _play(procs, ros, timed_bag, "--namespace", "cell4", wait_topic="/cell4/a")
+    ros.wait_for(lambda: not play.alive(), 30, "the replay")
+    assert play.proc.returncode == 0, play.output()
+    time.sleep(0.5)
+    assert [p for _, p in got["/cell4/a"]] == list(range(100))
+    assert not got["/a"]
+    code, _out, err = run_cli("play", timed_bag, "--namespace", "4cell")
+    assert code == 2 and "4cell" in err, err
+
+
 def test_play_clock_and_latched_truth(procs, ros, timed_bag):
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock

@@ -139,6 +139,13 @@ def _parser() -> _Parser:
     p.add_argument("--loop", action="store_true", help="play again from the start when done")
     p.add_argument("--topics", nargs="+", metavar="TOPIC", help="play only these topics")
     p.add_argument(
+        "--namespace",
+        default="",
+        metavar="NS",
+        help="play a root recording into the cell under NS (/scan -> /NS/scan; /tf, /tf_static, "
+        "/diagnostics and /clock stay global)",
+    )
+    p.add_argument(
         "--start", type=_positive_float("--start"), default=0.0, help="begin S s into the bag"
     )
     p.add_argument(
@@ -238,6 +245,7 @@ def cmd_play(args, ros_args) -> int:
     from .bag import Bag
     from .playback import select
 
+    ns = _namespace(args)
     bag = Bag(args.bag)
     for line in bag.damage_summary():
         _err(f"warning: {line}")
@@ -259,6 +267,7 @@ def cmd_play(args, ros_args) -> int:
             loop=args.loop,
             clock_rate=args.clock,
             delay=args.delay,
+            rename=(lambda t: in_namespace(t, ns)) if ns else None,
         )
         return holder["node"]
 

@@ -62,7 +62,10 @@ class Player(HlrfNode):
         clock_rate: float = 0.0,
         delay: float = 0.0,
         node_name: str = "hlrf_bag_play",
+        rename=None,
     ):
+        """``rename(topic) -> topic``: the name each recorded topic is played on (hlrf_bag play
+        --namespace), default the recorded one."""
         super().__init__(node_name)
         log = self.get_logger()
         self.bag = bag
@@ -86,7 +89,8 @@ class Player(HlrfNode):
                     # publish waits for acknowledgements instead of overwriting samples a
                     # reliable subscriber has not received yet.
                     qos.history = HistoryPolicy.KEEP_ALL
-            self._pubs[name] = self.create_publisher(cls, name, qos)
+            out = rename(name) if rename is not None else name
+            self._pubs[name] = self.create_publisher(cls, out, qos)
         self.messages = [m for m in messages if m.topic in self._pubs]
         self._clock = (
             self.create_publisher(
