@@ -177,21 +177,6 @@ def assess(
     align_time: float = 1.0,
 ) -> Assessment:
     """One candidate (module doc)."""
-    a = _assess(c, curve, et, em, worst_tilt, wrist, align_time)
-    # (reference_angle returns the last calibrated angle when the curve never reaches ET)
-    a.theta_ref_open = a.theta_ref is not None and bool(np.all(curve.max_error <= et))
-    return a
-
-
-def _assess(
-    c: Candidate,
-    curve: ErrorCurve,
-    et: float,
-    em: float,
-    worst_tilt: float,
-    wrist: Wrist,
-    align_time: float = 1.0,
-) -> Assessment:
     e = curve.max_error
     e0 = float(e[0])
     upto = curve.tilts <= worst_tilt + 1e-12
@@ -204,36 +189,40 @@ def _assess(
         ref = curve.reference_angle(et)
     except CalibrationError:
         ref = None
+    mem, converges = 0.0, False
+    n, t = (1, t_meas) if one_sweep else (None, None)
     if ref is None:
-        return Assessment(
-            c, None, False, 0.0, 1 if one_sweep else None, t_meas if one_sweep else None,
-            one_sweep, e0, worst,
+        reason = (
             f"the error at θp = 0 is {math.degrees(e0):.4f}° > ET = {math.degrees(et):.4f}°: "
-            "no θref",
-        )  # fmt: skip
-    mem = largest_em(curve, ref)
-    expected = em + curve.max_error_at(em)
-    converges = expected <= ref
-    if one_sweep:
-        return Assessment(
-            c, ref, converges, mem, 1, t_meas, True, e0, worst,
-            f"one sweep meets ET at every θp <= {math.degrees(worst_tilt):g}°: no alignment "
-            "needed",
-        )  # fmt: skip
-    if not converges:
-        return Assessment(
-            c, ref, False, mem, None, None, False, e0, worst,
-            f"after an alignment the plate is at about Em = {math.degrees(em):g}° and a "
-            f"measurement there may be off by {math.degrees(curve.max_error_at(em)):.3f}°: "
-            f"{math.degrees(expected):.3f}° > θref {math.degrees(ref):.3f}° (converges for "
-            f"Em <= {math.degrees(mem):.3f}°)",
-        )  # fmt: skip
-    n = 1 if worst_tilt <= ref else 2
-    t = n * t_meas + (n - 1) * (align_time + wrist.return_time(c))
+            "no θref"
+        )
+    else:
+        mem = largest_em(curve, ref)
+        expected = em + curve.max_error_at(em)
+        converges = expected <= ref
+        if one_sweep:
+            reason = (
+                f"one sweep meets ET at every θp <= {math.degrees(worst_tilt):g}°: no alignment "
+                "needed"
+            )
+        elif not converges:
+            reason = (
+                f"after an alignment the plate is at about Em = {math.degrees(em):g}° and a "
+                f"measurement there may be off by {math.degrees(curve.max_error_at(em)):.3f}°: "
+                f"{math.degrees(expected):.3f}° > θref {math.degrees(ref):.3f}° (converges for "
+                f"Em <= {math.degrees(mem):.3f}°)"
+            )
+        else:
+            n = 1 if worst_tilt <= ref else 2
+            t = n * t_meas + (n - 1) * (align_time + wrist.return_time(c))
+            reason = (
+                f"converges: Em + E(Em) = {math.degrees(expected):.3f}° <= θref "
+                f"{math.degrees(ref):.3f}°"
+            )
     return Assessment(
-        c, ref, True, mem, n, t, False, e0, worst,
-        f"converges: Em + E(Em) = {math.degrees(expected):.3f}° <= θref "
-        f"{math.degrees(ref):.3f}°",
+        c, ref, converges, mem, n, t, one_sweep, e0, worst, reason,
+        # (reference_angle returns the last calibrated angle when the curve never reaches ET)
+        theta_ref_open=ref is not None and bool(np.all(e <= et)),
     )  # fmt: skip
 
 
