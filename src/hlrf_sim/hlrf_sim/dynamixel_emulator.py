@@ -191,7 +191,6 @@ CONTROL_TABLE: dict[int, ControlItem] = {
     ]
 }
 TABLE_SIZE = 148
-HOST_CHECK_PERIOD = 0.25  # s between looks at who holds the port open (the runner's log)
 _BY_NAME = {it.name: it for it in CONTROL_TABLE.values()}
 _OWNER = [None] * TABLE_SIZE  # byte address -> ControlItem
 for _it in CONTROL_TABLE.values():
@@ -838,19 +837,11 @@ def main(argv=None) -> int:
     write_atomic(args.device_file, dev.path + "\n")
     log(f"serving id {args.id} model {args.model_number} on {dev.path}")
     last, last_torque, last_muted, muted_once = None, None, None, False
-    hosts, next_hosts = None, 0.0
     try:
         while not stop.wait(0.05):
-            if time.monotonic() >= next_hosts:  # the host opening or releasing the port
-                next_hosts = time.monotonic() + HOST_CHECK_PERIOD
-                now_hosts = dev.host_pids()
-                if now_hosts != hosts:
-                    hosts = now_hosts
-                    log(
-                        f"port held open by pid {', '.join(map(str, hosts))}"
-                        if hosts
-                        else "port not held open by any process"
-                    )
+            change = dev.host_change()  # the host opening or releasing the port
+            if change:
+                log(change)
             snap = emu.snapshot()
             if (
                 args.mute_after_goals is not None
@@ -860,7 +851,7 @@ def main(argv=None) -> int:
                 emu.set_muted(True)  # once: SIGUSR2 still brings it back
                 muted_once = True
                 snap = emu.snapshot()
-            snap["host_pids"] = hosts  # (who holds the port open, for tests: a cleanup)
+            snap["host_pids"] = dev.hosts  # (who holds the port open, for tests: a cleanup)
             if snap["torque_enabled"] != last_torque:
                 log(
                     f"torque {'on' if snap['torque_enabled'] else 'off'} "

@@ -118,6 +118,9 @@ def write_atomic(path, text: str) -> None:
     os.replace(tmp, path)
 
 
+HOST_CHECK_PERIOD = 0.25  # s between host_change's looks at who holds the port open
+
+
 class PtyDevice:
     """A pseudo-terminal that answers like a serial device; see the module docstring."""
 
@@ -157,6 +160,8 @@ class PtyDevice:
         os.set_blocking(self._wake_w, False)
         self._closed = False
         self._rate: Optional[int] = None  # the host's line rate last passed to the emulator
+        self.hosts: Optional[list] = None  # who held the port open at the last host_change()
+        self._host_next = 0.0
         self._open_pair()
 
     # -- public ------------------------------------------------------------------------------
@@ -169,6 +174,22 @@ class PtyDevice:
     @property
     def connected(self) -> bool:
         return self._master is not None
+
+    def host_change(self, period: float = HOST_CHECK_PERIOD):
+        """For an emulator runner's loop: at most every ``period`` s, who holds the port open
+        (:meth:`host_pids`, kept in ``hosts``); a line to log when that changed since the last
+        look, else None."""
+        now = time.monotonic()
+        if now < self._host_next:
+            return None
+        self._host_next = now + period
+        hosts = self.host_pids()
+        if hosts == self.hosts:
+            return None
+        self.hosts = hosts
+        if hosts:
+            return f"port held open by pid {', '.join(map(str, hosts))}"
+        return "port not held open by any process"
 
     def host_pids(self) -> list:
         """The processes other than this one that hold the slave open (from ``/proc/*/fd``):

@@ -59,7 +59,6 @@ import math
 import signal
 import sys
 import threading
-import time
 from dataclasses import dataclass
 from typing import Callable, Optional
 
@@ -88,7 +87,6 @@ UBG_VV = {
 MAX_STEP = 768
 BAUD_RATES = (19200, 38400, 57600, 115200, 250000, 500000, 750000)
 STAT_OK = "Sensor works well."
-HOST_CHECK_PERIOD = 0.25  # s between looks at who holds the port open (the runner's log)
 
 
 @dataclass
@@ -778,20 +776,11 @@ def main(argv=None) -> int:
     signal.signal(signal.SIGUSR2, lambda *_: events.append("reopen"))
     dev.start()
     announce()
-    hosts, next_hosts = None, 0.0
     try:
         while not stop.wait(0.02):
-            if time.monotonic() >= next_hosts:  # the host opening or releasing the port
-                next_hosts = time.monotonic() + HOST_CHECK_PERIOD
-                now_hosts = dev.host_pids()
-                if now_hosts != hosts:
-                    hosts = now_hosts
-                    print(
-                        f"scip_emulator: port held open by pid {', '.join(map(str, hosts))}"
-                        if hosts
-                        else "scip_emulator: port not held open by any process",
-                        flush=True,
-                    )
+            change = dev.host_change()  # the host opening or releasing the port
+            if change:
+                print(f"scip_emulator: {change}", flush=True)
             while events:
                 ev = events.pop(0)
                 if ev == "hangup":
