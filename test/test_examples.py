@@ -54,10 +54,7 @@ def test_the_robot_side_example_serves_align_move_and_pose_from_a_robot_driver(p
     /wrist_pose from them, and the robot program's Fig. 4 loop converges through it."""
     import math
 
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-
     from harness import executable
-    from hlrf_interfaces.msg import Plane
 
     procs.start(
         [
@@ -85,12 +82,5 @@ def test_the_robot_side_example_serves_align_move_and_pose_from_a_robot_driver(p
     assert "plate in base_link" in r.stdout, r.stdout  # /wrist_pose came through the example
     assert "turned" in side.output(), side.output()
     # The plate moved as the example commanded: the sim's latched truth, now near z_w.
-    truth = []
-    latched = QoSProfile(
-        depth=1,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
-        reliability=ReliabilityPolicy.RELIABLE,
-    )
-    ros.node.create_subscription(Plane, "sim/plane", truth.append, latched)
-    ros.wait_for(lambda: truth, 10.0, "/sim/plane")
-    assert math.degrees(truth[-1].plane_angle) < 1.0, truth[-1].plane_angle
+    truth = ros.truth(timeout=10.0)
+    assert math.degrees(truth.plane_angle) < 1.0, truth.plane_angle
