@@ -61,16 +61,6 @@ MANAGED = ("urg_node", "wrist_node")
 FRAME_NODES = ("sim_node", "urg_node", "plane_detector", "frames")
 
 
-def managed_specs(specs):
-    """``specs`` with the drivers told not to configure themselves (``autostart:=false``)."""
-    return tuple(
-        NodeSpec(s.package, s.executable, (*s.ros_args, "-p", "autostart:=false"))
-        if s.executable in MANAGED
-        else s
-        for s in specs
-    )
-
-
 def bring_up_managed(names, log=sys.stderr, timeout: float = 15.0, namespace: str = "") -> None:
     """configure, then activate, each managed node of ``names`` in order, from a client node of
     this process (its own context, gone afterwards). LifecycleError or ClientTimeout says which
@@ -218,10 +208,12 @@ class Graph:
         env=None,
         output=None,
         namespace: str = "",
+        managed: bool = False,
     ):
         """``extra_ros_args`` go to every node; ``output``: a file for the nodes' stdout and
         stderr (default: this process's); ``namespace``: every node under it (``__ns``), the
-        nodes that name frames with ``frame_prefix`` ``NAMESPACE/``."""
+        nodes that name frames with ``frame_prefix`` ``NAMESPACE/``; ``managed``: the drivers
+        (MANAGED) start unconfigured (``autostart:=false``), for bring_up_managed."""
         self.specs = list(specs)
         self.params_file = params_file
         self._own_params = None
@@ -232,6 +224,7 @@ class Graph:
         self.env = env
         self.output = output
         self.namespace = namespace.strip("/")
+        self.managed = managed
         self.procs: list[tuple[NodeSpec, subprocess.Popen]] = []
         self._waves: list[list[tuple[NodeSpec, subprocess.Popen]]] = []  # one per launch()
 
@@ -250,6 +243,8 @@ class Graph:
                 argv += ["-r", f"__ns:=/{self.namespace}"]
                 if spec.executable in FRAME_NODES:
                     argv += ["-p", f"frame_prefix:={self.namespace}/"]
+            if self.managed and spec.executable in MANAGED:
+                argv += ["-p", "autostart:=false"]
             proc = spawn(argv, env=self.env, stdout=self.output)
             self.procs.append((spec, proc))
             wave.append((spec, proc))
@@ -305,9 +300,7 @@ class Graph:
         return False
 
 
-def start_serial_sim(
-    graph: Graph, device_file: Path, timeout: float = 30.0, managed: bool = False
-) -> dict:
+def start_serial_sim(graph: Graph, device_file: Path, timeout: float = 30.0) -> dict:
     """sim_node in serial mode, then the real drivers on the pty paths it writes to device_file."""
     import json
 
@@ -332,7 +325,7 @@ def start_serial_sim(
         NodeSpec("hlrf_alignment", "alignment_server"),
         NodeSpec("hlrf_perception", "frames"),
     )
-    graph.launch(managed_specs(specs) if managed else specs)
+    graph.launch(specs)
     return paths
 
 
@@ -404,9 +397,7 @@ def main(argv=None) -> int:
 
     env = dict(os.environ)
     dds.apply(environ=env)  # hlrf's Fast DDS profile for every node (docs/dds.md)
-    if args.managed:
-        specs = managed_specs(specs)
-    graph = Graph(specs, params, ros_args, env=env, namespace=args.namespace)
+    graph = Graph(specs, params, ros_args, env=env, namespace=args.namespace, managed=args.managed)
     code = 0
     scratch = None
     try:
@@ -414,7 +405,7 @@ def main(argv=None) -> int:
             import tempfile
 
             scratch = Path(tempfile.mkdtemp(prefix="hlrf-"))
-            paths = start_serial_sim(graph, scratch / "devices.json", managed=args.managed)
+            paths = start_serial_sim(graph, scratch / "devices.json")
             print(
                 f"[bringup] emulated LRF on {paths['lrf']}, wrist servo on {paths['wrist']} "
                 f"(devices file {scratch / 'devices.json'}, removed at exit)",

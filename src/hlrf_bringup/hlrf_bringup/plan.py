@@ -23,8 +23,6 @@ from pathlib import Path
 
 import numpy as np
 
-SENSORS = ("paper", "prototype", "cell")
-
 
 def sensor_options(name: str) -> tuple[dict, str]:
     """paper_sweeps keywords of a sensor model and its description."""
