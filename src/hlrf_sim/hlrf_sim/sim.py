@@ -16,6 +16,7 @@ import numpy as np
 
 from hlrf_geometry.geometry import Mounting, homogeneous, rpy_matrix
 
+from .joints import make_joint
 from .manipulator import AlignResult, ManipulatorModel
 from .noise import IncidenceModel, Outliers, make_noise
 from .world import UBG, LrfModel, MixedPixels, Plate, Reading, mounting_with_error
@@ -31,6 +32,19 @@ class SimConfig:
     plate_size: tuple = (2.0, 2.0)  # (along x_w, along the tilted y) m; 0 = unbounded
     plate_point: tuple = ()  # optional: a point of the plate in {W} (overrides tilt/distance)
     plate_normal: tuple = ()  # optional: its normal (toward the sensor)
+    # A weld joint instead of the single plate (joints.JOINT_TYPES; "none": the plate above).
+    # The joint's base plate takes plate_tilt and plate_distance; a dimension of 0 takes the
+    # type's default (joints.DEFAULTS).
+    joint: str = "none"
+    joint_offset: float = 0.10  # the seam's distance from the wrist axis (m)
+    joint_yaw: float = 0.0  # the seam's direction about the wrist axis (rad)
+    joint_angle: float = 0.0  # opening angle (fillet, corner, lug; V-groove: groove angle), rad
+    joint_height: float = 0.0  # web height (fillet, corner, lug), m
+    joint_length: float = 0.0  # lug length along the seam, m
+    joint_step: float = 0.0  # lap: the upper plate's thickness, m
+    joint_gap: float = -1.0  # butt / V-groove root gap, m (< 0: the type's default)
+    joint_thickness: float = 0.0  # V-groove plate thickness, m
+    joint_backing: float = 0.0  # butt: a backing plate this far behind the gap (m); 0 = none
     mounting_translation: tuple = (0.0, 0.115, 0.0)
     mounting_rpy: tuple = (-math.pi / 2.0, -math.pi / 2.0, 0.0)
     # The true mounting is the nominal one above turned and moved by these (the sensor measures
@@ -83,7 +97,25 @@ class SimConfig:
         x, y, z, r, p, yw = (float(v) for v in self.wrist_pose)
         return homogeneous(rpy_matrix(r, p, yw), (x, y, z))
 
-    def plate(self) -> Plate:
+    def plate(self):
+        """The single Plate, or the JointWorld of ``joint``."""
+        if self.joint != "none":
+            if len(self.plate_normal) or len(self.plate_point):
+                raise ValueError("plate_point / plate_normal do not apply to a joint world")
+            return make_joint(
+                self.joint,
+                tilt=float(self.plate_tilt),
+                distance=float(self.plate_distance),
+                offset=float(self.joint_offset),
+                yaw=float(self.joint_yaw),
+                angle=float(self.joint_angle),
+                height=float(self.joint_height),
+                length=float(self.joint_length),
+                step=float(self.joint_step),
+                gap=None if self.joint_gap < 0 else float(self.joint_gap),
+                thickness=float(self.joint_thickness),
+                backing=float(self.joint_backing),
+            )
         if len(self.plate_normal) or len(self.plate_point):
             if len(self.plate_normal) != 3 or len(self.plate_point) != 3:
                 raise ValueError(
@@ -165,6 +197,8 @@ class Simulation:
         outliers = Outliers(
             c.dropout_rate, tuple(c.dropout_codes), c.gross_rate, c.gross_min, c.gross_max
         )
+        if c.joint != "none" and c.mixed_pixels().active:
+            raise ValueError("mixed pixels model one plate's edge: not with a joint world")
         self.lrf = LrfModel(
             plate,
             c.true_mounting(),

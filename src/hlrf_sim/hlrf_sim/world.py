@@ -344,9 +344,16 @@ class LrfModel:
         """(true, effective, cos_incidence): the ray-plate distance (+inf off the plate), the
         noise-free range the sensor reads (mixed pixels included) and |cos γ| per beam."""
         plate = self.plate
-        true = plate.ranges(origins, directions)
         need_cos = self.incidence.active or self.mixed_pixels.active
-        cos_inc = np.abs(directions @ plate.normal) if need_cos else None
+        if hasattr(plate, "hits"):  # a joint world (joints.JointWorld): the nearest plate's
+            true, _ = plate.hits(origins, directions)
+            if need_cos:
+                cos_inc = np.abs(np.sum(directions * plate.hit_normals(origins, directions), -1))
+            else:
+                cos_inc = None
+        else:
+            true = plate.ranges(origins, directions)
+            cos_inc = np.abs(directions @ plate.normal) if need_cos else None
         if not self.mixed_pixels.active:
             return true, true, cos_inc
         mp = self.mixed_pixels

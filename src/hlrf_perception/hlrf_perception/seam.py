@@ -1,0 +1,960 @@
+"""Weld joints from one sweep: the plates, the seam line with its covariance, the joint type and
+the torch pose (issue 19). Pure numpy, no rclpy; plane_detector's DetectSeam and
+``hlrf_bag detect --seam`` call :func:`detect_seam`.
+
+    est = detect_seam(sweep, SeamConfig(sigma=0.0058), expected="auto")
+    est.joint, est.point, est.direction, est.covariance, est.torch   # SeamError if none
+
+How (every step vectorised over points; the loops are over planes, scans are never looped):
+
+1. **Planes.** Sequential MSAC with the range-space refit (``ransac.msac_fit`` on the beams, the
+   band at t = ``band_sigmas`` sigma): the largest plane, then the largest of the rest, then a
+   third look at what is left. A plane with fewer than ``min_plane_points`` points or thinner
+   than ``min_plane_width`` (its in-plane spread across its long axis) is too small or too thin to
+   trust: it is set aside and named in the result's notes (the backing strip seen through a butt
+   joint's gap is such a plane). A third plane that is neither ends the detection.
+2. **Two planes that meet** (angle between normals > ``parallel_angle``): each point is assigned
+   to the plane within the band, the points within the band of both (the corner, where a point
+   cannot be told apart) to neither, and each plane is refitted in range space (Gauss-Newton)
+   on its own points. The seam is their intersection line.
+3. **One plane, or two parallel ones** (a lap or a butt joint, or one plate): the sweep's scans
+   are straight polylines across the plate, so an edge is a change point along each scan.
+   A lap's step (10 mm under ±10 mm noise: invisible point by point) is the change point of the
+   residuals' mean along each scan (the between-segment sum of squares, from cumulative sums),
+   then the two-plane likelihood split once both plates are fitted; a butt's gap is where beams
+   are missing between two hits of one plane (the beam steps from the directions). A 2D line
+   through the scans' change points (RANSAC, then least squares) is the edge.
+4. **The seam.** Point (the middle of its extent), unit direction, extent (the stretch of the line
+   both plates were seen along), the 6x6 covariance of (point, direction) propagated from both
+   planes' (J^T J)^-1 sigma^2 (the point is the line's point nearest the extent's middle), the
+   opening angle, the gap or the step, the joint type with a confidence, the torch pose.
+
+Frames: everything in the sweep's frame ({W}); callers transform with the wrist pose.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hlrf_geometry.geometry import GeometryError, Sweep
+
+from .fit_common import tangent_basis
+from .range_fit import range_ml_core, stack_beams
+from .ransac import msac_fit
+
+JOINTS = ("fillet", "corner", "lap", "butt", "lug")
+EXPECTED = ("auto",) + JOINTS
+
+
+class SeamError(Exception):
+    """A sweep that gives no seam; ``code`` is DetectSeam's ``error`` (``degenerate``: the input
+    cannot give one, ``no_seam``: the scene has no (single) joint, ``mismatch``: not the joint
+    asked for)."""
+
+    def __init__(self, message: str, code: str = "no_seam"):
+        super().__init__(message)
+        self.code = code
+
+
+@dataclass(frozen=True)
+class SeamConfig:
+    """The detector's knobs; ``sigma`` is the sensor's range noise (sd, m)."""
+
+    sigma: float = 0.010 / math.sqrt(3.0)
+    band_sigmas: float = 2.5  # a point is on a plane within this many sigma (orthogonal)
+    min_plane_points: int = 200
+    min_plane_width: float = 0.02  # m, in-plane spread (2 sd) across the plane's long axis
+    parallel_angle: float = math.radians(10.0)  # planes closer than this are parallel
+    min_step: float = 0.003  # m: parallel planes nearer than this are one plate
+    max_step: float = 0.040  # m: a lap's step; farther: two parallel plates, no joint
+    change_stat: float = 40.0  # a scan's change point counts above this (sum of squares / sigma^2)
+    min_crossings: int = 8  # scans whose change point lies on the edge line
+    line_tolerance: float = 0.010  # m: a scan's change point within this of the edge line
+    far_margin: float = 0.020  # m beyond the seam: a plate seen there continues past it
+    far_fraction: float = 0.03  # of a plate's points beyond the seam: a T-joint's flange
+    lug_margin: float = 0.020  # m: the base plate seen this far past both ends of a short web
+    max_lug_length: float = 0.40  # m
+    extent_band: float = 0.05  # m from the line: the points that give the extent
+    travel_angle: float = math.radians(10.0)  # push angle of the torch along the travel
+    seed: int | None = 0
+
+    def __post_init__(self):
+        for k in ("sigma", "band_sigmas", "min_plane_width", "min_step", "max_step"):
+            v = getattr(self, k)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"seam {k} must be a finite value > 0, got {v!r}")
+        if not self.max_step > self.min_step:
+            raise ValueError(f"seam max_step {self.max_step} must exceed min_step {self.min_step}")
+        if not (0.0 < self.parallel_angle < math.pi / 2):
+            raise ValueError(
+                f"seam parallel_angle must be within (0, 90°), got {self.parallel_angle}"
+            )
+        if not (abs(self.travel_angle) < math.radians(60.0)):
+            raise ValueError(f"travel_angle must be within ±60°, got {self.travel_angle}")
+
+    @property
+    def band(self) -> float:
+        return self.band_sigmas * self.sigma
+
+
+@dataclass
+class PlanePatch:
+    """One plate of the joint: ``normal . x = offset`` (normal toward the sensor), the 3x3
+    covariance of (a, b, c) in the tangent basis (e1, e2) of the normal, its points."""
+
+    normal: np.ndarray
+    offset: float
+    cov: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
+    mask: np.ndarray
+    rms: float
+
+    @property
+    def num_points(self) -> int:
+        return int(np.count_nonzero(self.mask))
+
+    @property
+    def normal_covariance(self) -> np.ndarray:
+        b = np.stack([self.e1, self.e2], axis=1)
+        return b @ self.cov[:2, :2] @ b.T
+
+    @property
+    def offset_variance(self) -> float:
+        return float(self.cov[2, 2])
+
+
+@dataclass
+class SeamEstimate:
+    """A seam in the sweep's frame. ``covariance`` is 6x6 over (point, direction); ``torch`` the
+    4x4 pose of the torch (z: its axis toward the seam, x: the travel direction). ``gap``,
+    ``step`` and ``opening_angle`` are NaN where the joint type has none. ``labels``: per point,
+    the index of its plate in ``planes`` or -1."""
+
+    joint: str
+    confidence: float
+    point: np.ndarray
+    direction: np.ndarray
+    extent: tuple  # (start, end) points on the line
+    covariance: np.ndarray
+    opening_angle: float
+    gap: float
+    step: float
+    planes: list
+    labels: np.ndarray
+    torch: np.ndarray
+    scores: dict = field(default_factory=dict)  # every type considered -> its confidence
+    notes: list = field(default_factory=list)
+    compute_time: float = 0.0
+
+    @property
+    def direction_sd(self) -> float:
+        """rms angle (rad) of the direction's error, from the covariance."""
+        return math.sqrt(max(float(np.trace(self.covariance[3:, 3:])), 0.0))
+
+    @property
+    def position_sd(self) -> float:
+        """rms distance (m) of the point's error perpendicular to the line, from the covariance."""
+        d = self.direction
+        p = np.eye(3) - np.outer(d, d)
+        return math.sqrt(max(float(np.trace(p @ self.covariance[:3, :3] @ p)), 0.0))
+
+    def message(self) -> str:
+        what = {
+            "lap": f"step {self.step * 1000:.1f} mm",
+            "butt": f"gap {self.gap * 1000:.1f} mm",
+        }.get(self.joint, f"opening {math.degrees(self.opening_angle):.1f}°")
+        length = float(np.linalg.norm(self.extent[1] - self.extent[0]))
+        s = (
+            f"{self.joint} seam ({self.confidence:.2f}), {what}, {length * 1000:.0f} mm seen; "
+            f"direction ± {math.degrees(self.direction_sd):.3f}°, position ± "
+            f"{self.position_sd * 1000:.2f} mm (1 sd); planes "
+            + ", ".join(str(p.num_points) for p in self.planes)
+            + " points"
+        )
+        return s + ("; " + "; ".join(self.notes) if self.notes else "")
+
+
+# -- planes -------------------------------------------------------------------------------------
+
+
+def _subset(sweep: Sweep, mask) -> Sweep:
+    return Sweep(
+        points=sweep.points[mask],
+        origins=sweep.origins[mask],
+        directions=sweep.directions[mask],
+        ranges=sweep.ranges[mask],
+        scan_index=sweep.scan_index[mask],
+        wrist_angles=sweep.wrist_angles,
+        frame_id=sweep.frame_id,
+    )
+
+
+def _refit(x6, mask, n, c, iterations: int = 3) -> PlanePatch:
+    """The range-space least-squares plane of the beams in ``mask`` from (n, c), with the
+    covariance of its (a, b, c)."""
+    sub = np.compress(mask, x6, axis=1)
+    n, c, e, _, e1, e2, jtj = range_ml_core(sub, (n, c), max_iterations=iterations)
+    k = e.shape[0]
+    s2 = float(e @ e) / max(k - 3, 1)
+    try:
+        cov = s2 * np.linalg.inv(jtj)
+    except np.linalg.LinAlgError:
+        cov = np.full((3, 3), np.inf)
+    # The normal toward the sensor (the beams run against it).
+    if float(n @ sub[3:].sum(axis=1)) > 0.0:
+        # (a, b, c) -> (a', b', c') for (-n, -c): the normal's perturbation flips sign and is
+        # read in the new tangent basis, the offset's flips sign.
+        old = np.stack([e1, e2], axis=1)
+        n, c = -n, -c
+        e1, e2 = tangent_basis(n)
+        t = np.zeros((3, 3))
+        t[:2, :2] = -np.stack([e1, e2], axis=1).T @ old
+        t[2, 2] = -1.0
+        cov = t @ cov @ t.T
+    rms = math.sqrt(float(np.mean(np.square(np.compress(mask, x6[:3], axis=1).T @ n - c))))
+    return PlanePatch(n, float(c), cov, e1, e2, mask.copy(), rms)
+
+
+def _width(p: np.ndarray) -> tuple[float, float]:
+    """(length, width): 2 sd of the points' spread along and across their long in-plane axis."""
+    q = p - p.mean(axis=0)
+    w = np.linalg.eigvalsh(q.T @ q / max(len(q), 1))
+    return 2.0 * math.sqrt(max(w[2], 0.0)), 2.0 * math.sqrt(max(w[1], 0.0))
+
+
+def _find_planes(sweep: Sweep, cfg: SeamConfig, notes: list):
+    """Sequential MSAC: up to three planes [(normal, offset, mask)], the rest set aside."""
+    p = sweep.points
+    band = cfg.band
+    rest = np.ones(len(p), dtype=bool)
+    found = []
+    rng = np.random.default_rng(cfg.seed)
+    for _ in range(3):
+        if np.count_nonzero(rest) < cfg.min_plane_points:
+            break
+        try:
+            est = msac_fit(_subset(sweep, rest), sigma=cfg.sigma, threshold=band, rng=rng)
+        except GeometryError:
+            break
+        on = rest & (np.abs(p @ est.normal - est.offset) < band)
+        k = int(np.count_nonzero(on))
+        if k < cfg.min_plane_points:
+            if k >= 30:
+                notes.append(
+                    f"a patch of {k} points set aside (min_plane_points {cfg.min_plane_points})"
+                )
+            break
+        length, width = _width(p[on])
+        rest &= ~on
+        if width < cfg.min_plane_width:
+            notes.append(
+                f"a plane of {k} points only {width * 1000:.0f} mm wide set aside as too thin "
+                f"(min_plane_width {cfg.min_plane_width * 1000:.0f} mm)"
+            )
+            continue
+        found.append((est.normal, float(est.offset), on))
+    return found
+
+
+# -- lines and change points --------------------------------------------------------------------
+
+
+def _scan_starts(scan_index: np.ndarray) -> np.ndarray:
+    """Index of each scan's first point (the sweep is ordered by scan, then beam)."""
+    si = np.asarray(scan_index)
+    return np.flatnonzero(np.r_[True, si[1:] != si[:-1]])
+
+
+def _plane_coords(points, origin, e1, e2):
+    q = points - origin
+    return np.stack([q @ e1, q @ e2], axis=1)
+
+
+def _fit_line_2d(q: np.ndarray, tol: float, rng, min_inliers: int):
+    """A robust 2D line through ``q`` (n, 2): RANSAC on pairs, then least squares on the
+    inliers. Returns (point, unit direction, inlier mask) or None."""
+    n = len(q)
+    if n < max(min_inliers, 2):
+        return None
+    i = rng.integers(0, n, size=(256, 2))
+    i = i[i[:, 0] != i[:, 1]]
+    d = q[i[:, 1]] - q[i[:, 0]]
+    norm = np.hypot(d[:, 0], d[:, 1])
+    ok = norm > 1e-6
+    i, d, norm = i[ok], d[ok], norm[ok]
+    if not len(i):
+        return None
+    nrm = np.stack([-d[:, 1], d[:, 0]], axis=1) / norm[:, None]
+    res = np.abs(np.einsum("hk,hnk->hn", nrm, q[None, :, :] - q[i[:, 0]][:, None, :]))
+    score = np.minimum(res, tol).sum(axis=1)
+    best = int(np.argmin(score))
+    inl = res[best] < tol
+    for _ in range(3):
+        if np.count_nonzero(inl) < min_inliers:
+            return None
+        c = q[inl].mean(axis=0)
+        w, v = np.linalg.eigh(np.cov((q[inl] - c).T))
+        direction = v[:, 1]
+        normal = v[:, 0]
+        new = np.abs((q - c) @ normal) < tol
+        if np.array_equal(new, inl):
+            break
+        inl = new
+    if np.count_nonzero(inl) < min_inliers:
+        return None
+    return c, direction, inl
+
+
+def _segment_costs(values: np.ndarray, starts: np.ndarray):
+    """Per scan, the best split of ``values`` (n, 2): columns are the per-point costs of the
+    two hypotheses; the split k puts column 0 before k and column 1 from k on, or the other way.
+    Returns (split index into the flat array or -1, gain over the better single hypothesis)."""
+    n = len(values)
+    ends = np.r_[starts[1:], n]
+    c0 = np.cumsum(values[:, 0])
+    c1 = np.cumsum(values[:, 1])
+    base0 = np.r_[0.0, c0][starts]
+    base1 = np.r_[0.0, c1][starts]
+    scan_of = np.repeat(np.arange(len(starts)), ends - starts)
+    # cost of the prefix up to (excluding) point j within its scan
+    pre0 = np.r_[0.0, c0][np.arange(n)] - base0[scan_of]
+    pre1 = np.r_[0.0, c1][np.arange(n)] - base1[scan_of]
+    tot0 = (np.r_[0.0, c0][ends] - base0)[scan_of]
+    tot1 = (np.r_[0.0, c1][ends] - base1)[scan_of]
+    a = pre0 + (tot1 - pre1)  # 0 then 1
+    b = pre1 + (tot0 - pre0)  # 1 then 0
+    cost = np.minimum(a, b)
+    first = np.r_[True, scan_of[1:] != scan_of[:-1]]
+    cost = np.where(first, np.inf, cost)  # a split needs a point on each side
+    best = np.minimum.reduceat(cost, starts)
+    single = np.minimum(tot0, tot1)[starts]
+    at = np.full(len(starts), -1)
+    hit = np.flatnonzero(cost == best[scan_of])
+    # the first minimiser of each scan
+    s_hit = scan_of[hit]
+    _, first_of = np.unique(s_hit, return_index=True)
+    at[s_hit[first_of]] = hit[first_of]
+    return at, single - best
+
+
+def _mean_shift_costs(e: np.ndarray, starts: np.ndarray, min_side: int = 5):
+    """Per scan, the split of residuals ``e`` with the largest between-segment sum of squares
+    (a step in the mean): (split index or -1, that sum of squares)."""
+    n = len(e)
+    ends = np.r_[starts[1:], n]
+    counts = ends - starts
+    scan_of = np.repeat(np.arange(len(starts)), counts)
+    c = np.r_[0.0, np.cumsum(e)]
+    k = np.arange(n) - starts[scan_of]  # points before j in its scan
+    m = counts[scan_of]
+    s_left = c[np.arange(n)] - c[starts][scan_of]
+    s_tot = (c[ends] - c[starts])[scan_of]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        stat = (s_left - k / m * s_tot) ** 2 * m / (k * (m - k))
+    stat = np.where((k >= min_side) & (m - k >= min_side), stat, -np.inf)
+    best = np.maximum.reduceat(stat, starts) if n else np.array([])
+    at = np.full(len(starts), -1)
+    hit = np.flatnonzero(stat == best[scan_of])
+    s_hit = scan_of[hit]
+    _, first_of = np.unique(s_hit, return_index=True)
+    at[s_hit[first_of]] = hit[first_of]
+    return at, best
+
+
+def _on_plane(points, origins, directions, n, c):
+    """Each beam's point moved along its own ray onto the plane n . x = c."""
+    nu = directions @ n
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = (c - origins @ n) / nu
+    return origins + r[:, None] * directions
+
+
+# -- the seam from two planes -------------------------------------------------------------------
+
+
+def _intersection(n1, c1, n2, c2, ref):
+    """The line of two planes: (point nearest ``ref``, unit direction)."""
+    d = np.cross(n1, n2)
+    d = d / np.linalg.norm(d)
+    a = np.stack([n1, n2, d])
+    b = np.array([c1, c2, float(d @ ref)])
+    return np.linalg.solve(a, b), d
+
+
+def _orient(d: np.ndarray) -> np.ndarray:
+    """One sign for a line's direction: the larger of its x, then y component positive."""
+    k = int(np.argmax(np.abs(d[:2]))) if np.abs(d[:2]).max() > 1e-9 else 2
+    return d if d[k] >= 0 else -d
+
+
+def _line_jacobian(planes, ref, h: float = 1e-7):
+    """d(point, direction)/d(a1, b1, c1, a2, b2, c2) of the intersection line, by central
+    differences in each plane's tangent parameters."""
+    (p1, p2) = planes
+
+    def line(x):
+        out = []
+        for pl, (a, b, dc) in ((p1, x[:3]), (p2, x[3:])):
+            m = pl.normal + a * pl.e1 + b * pl.e2
+            s = np.linalg.norm(m)
+            out.append((m / s, (pl.offset + dc) / s))
+        pt, d = _intersection(out[0][0], out[0][1], out[1][0], out[1][1], ref)
+        return np.r_[pt, d]
+
+    base = line(np.zeros(6))
+    jac = np.empty((6, 6))
+    for i in range(6):
+        dx = np.zeros(6)
+        dx[i] = h
+        hi, lo = line(dx), line(-dx)
+        if hi[3:] @ base[3:] < 0:
+            hi[3:] *= -1
+        if lo[3:] @ base[3:] < 0:
+            lo[3:] *= -1
+        jac[:, i] = (hi - lo) / (2 * h)
+    return jac
+
+
+def line_covariance(planes, ref) -> np.ndarray:
+    """6x6 covariance of (point nearest ``ref``, direction) of two planes' intersection, from
+    the planes' (a, b, c) covariances (independent: the planes share no beam)."""
+    jac = _line_jacobian(planes, ref)
+    c = np.zeros((6, 6))
+    c[:3, :3] = planes[0].cov
+    c[3:, 3:] = planes[1].cov
+    return jac @ c @ jac.T
+
+
+def seam_crlb(sweep: Sweep, labels, planes_true, sigma: float, ref) -> np.ndarray:
+    """The Cramér–Rao bound (6x6 over point nearest ``ref`` and direction) of the intersection
+    line of two planes under Gaussian range noise ``sigma``, from the beams ``labels`` assigns
+    to each (0, 1; the truth's assignment): each plane's bound (range_fit.plane_crlb) mapped
+    through the line's Jacobian. ``planes_true``: two (normal, offset) toward the sensor."""
+    from hlrf_geometry.geometry import PlaneModel
+
+    from .range_fit import plane_crlb
+
+    pats = []
+    for i, (n, c) in enumerate(planes_true):
+        m = np.asarray(labels) == i
+        pm = PlaneModel(normal=np.asarray(n, dtype=float), offset=float(c))
+        cov, e1, e2 = plane_crlb(sweep.origins[m], sweep.directions[m], pm, sigma)
+        pats.append(PlanePatch(np.asarray(n, float), float(c), cov, e1, e2, m, 0.0))
+    return line_covariance(pats, ref)
+
+
+def _extent(points_list, point, d, band):
+    """The stretch of the line (point + t d) both plates were seen along: per plate, the range
+    of t of its points within ``band`` of the line (2nd to 98th percentile); their overlap."""
+    lo, hi = -np.inf, np.inf
+    for q in points_list:
+        rel = q - point
+        t = rel @ d
+        dist = np.linalg.norm(rel - t[:, None] * d, axis=1)
+        t = t[dist < band]
+        if len(t) < 5:
+            return None
+        a, b = np.percentile(t, [2.0, 98.0])
+        lo, hi = max(lo, a), min(hi, b)
+    if not hi > lo:
+        return None
+    return lo, hi
+
+
+def _torch(point, axis, travel, travel_angle):
+    """4x4 torch pose: z along ``axis`` (toward the seam), x the travel direction, tilted by the
+    travel angle about y (push: the torch points ahead along the travel)."""
+    z = axis / np.linalg.norm(axis)
+    x = travel - (travel @ z) * z
+    x = x / np.linalg.norm(x)
+    y = np.cross(z, x)
+    ca, sa = math.cos(travel_angle), math.sin(travel_angle)
+    z2 = ca * z + sa * x
+    x2 = ca * x - sa * z
+    t = np.eye(4)
+    t[:3, 0], t[:3, 1], t[:3, 2], t[:3, 3] = x2, y, z2, point
+    return t
+
+
+def _confidence(margin: float, scale: float) -> float:
+    return float(0.5 + 0.5 * math.tanh(margin / scale))
+
+
+def _first_visible(o, u, p, only1, only2, planes, margin):
+    """For each ray (o, u) of a point near the corner: True where it meets plane 1's seen
+    part before plane 2's (a point near the corner is on the plate its ray meets first). A
+    plate's seen part: the stretch of the planes' line its own points span, out to the farthest
+    of them from the line (so the extension of a lug's plane past its ends and above its top
+    does not count)."""
+    (n1, c1), (n2, c2) = planes
+    ref = p.mean(axis=0)
+    try:
+        pt, d = _intersection(n1, c1, n2, c2, ref)
+    except np.linalg.LinAlgError:
+        return np.ones(len(o), bool)
+    hits = []
+    for (n, c), only in (((n1, c1), only1), ((n2, c2), only2)):
+        rel = p[only] - pt
+        t = rel @ d
+        dist = np.linalg.norm(rel - t[:, None] * d, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = (c - o @ n) / (u @ n)
+        q = o + np.where(np.isfinite(r), r, 0.0)[:, None] * u - pt
+        tq = q @ d
+        dq = np.linalg.norm(q - tq[:, None] * d, axis=1)
+        if len(t) < 5:
+            hits.append(np.full(len(o), np.inf))
+            continue
+        seen = (tq >= t.min()) & (tq <= t.max()) & (dq <= dist.max() + margin)
+        hits.append(np.where(seen & (r > 0), r, np.inf))
+    r1, r2 = hits
+    return np.where(np.isfinite(r1) | np.isfinite(r2), r1 <= r2, True)
+
+
+def _two_planes(sweep, x6, found, cfg, notes, t0):
+    p = sweep.points
+    band = cfg.band
+    (n1, c1, _), (n2, c2, _) = found[:2]
+    pats = None
+    o, u = sweep.origins, sweep.directions
+    for _ in range(2):
+        d1 = np.abs(p @ n1 - c1)
+        d2 = np.abs(p @ n2 - c2)
+        both = (d1 < band) & (d2 < band)
+        # A point within the band of both (near the corner) goes to the plane its ray meets
+        # first: the visible one of a concave corner. Decided from the ray, not from the noisy
+        # range, so that no plate loses the points whose noise happens to lean toward the other
+        # (which would shift both planes and the seam).
+        only1, only2 = (d1 < band) & ~both, (d2 < band) & ~both
+        first1 = np.ones(len(p), bool)
+        if np.any(both):
+            first1[both] = _first_visible(
+                o[both], u[both], p, only1, only2, ((n1, c1), (n2, c2)), band
+            )
+        m1 = only1 | (both & first1)
+        m2 = only2 | (both & ~first1)
+        if min(np.count_nonzero(m1), np.count_nonzero(m2)) < cfg.min_plane_points:
+            raise SeamError(
+                f"the two plates share too many points: {np.count_nonzero(m1)} and "
+                f"{np.count_nonzero(m2)} are each on one only (min_plane_points "
+                f"{cfg.min_plane_points})",
+                "no_seam",
+            )
+        pats = [_refit(x6, m1, n1, c1), _refit(x6, m2, n2, c2)]
+        (n1, c1), (n2, c2) = (pats[0].normal, pats[0].offset), (pats[1].normal, pats[1].offset)
+    # Order: the base plate (more points) first.
+    if pats[1].num_points > pats[0].num_points:
+        pats = pats[::-1]
+    a, b = pats
+    angle = math.acos(max(-1.0, min(1.0, float(a.normal @ b.normal))))
+    ref = np.r_[p[a.mask].mean(axis=0) * 0.5 + p[b.mask].mean(axis=0) * 0.5]
+    pt, d = _intersection(a.normal, a.offset, b.normal, b.offset, ref)
+    d = _orient(d)
+    ext = _extent([p[a.mask], p[b.mask]], pt, d, cfg.extent_band)
+    if ext is None:
+        raise SeamError(
+            f"two plates ({a.num_points} and {b.num_points} points, {math.degrees(angle):.1f}° "
+            "apart) but they were not both seen along their intersection: no seam between them",
+            "no_seam",
+        )
+    mid = pt + 0.5 * (ext[0] + ext[1]) * d
+    pt, d2 = _intersection(a.normal, a.offset, b.normal, b.offset, mid)
+    d = _orient(d2)
+    ends = (
+        pt + (ext[0] - 0.5 * (ext[0] + ext[1])) * d,
+        pt + (ext[1] - 0.5 * (ext[0] + ext[1])) * d,
+    )
+    cov = line_covariance(pats, pt)
+    # Concave (the other plate in front of each: a trough the torch reaches into) or convex.
+    front_b = float(np.median(p[b.mask] @ a.normal - a.offset))
+    front_a = float(np.median(p[a.mask] @ b.normal - b.offset))
+    concave = front_a > 0 and front_b > 0
+    opening = math.pi - angle if concave else math.pi + angle
+    # Type: is either plate seen beyond the line (a T-joint's flange past its web)?
+    far = []
+    for pl in (a, b):
+        q = p[pl.mask]
+        m = np.cross(d, pl.normal)
+        s = (q - pt) @ m
+        if np.median(s) < 0:
+            s = -s
+        far.append(float(np.count_nonzero(s < -cfg.far_margin)) / len(q))
+    base_i = int(np.argmax(far))
+    base, web = (a, b) if base_i == 0 else (b, a)
+    scores = {}
+    f = far[base_i]
+    scores["corner"] = _confidence(cfg.far_fraction - f, cfg.far_fraction / 2)
+    tee = 1.0 - scores["corner"]
+    # A lug: the base plate is seen past both ends of the web, near the line.
+    tw = (p[web.mask] - pt) @ d
+    w_lo, w_hi = np.percentile(tw, [1.0, 99.0])
+    qb = p[base.mask] - pt
+    tb = qb @ d
+    near = np.linalg.norm(qb - tb[:, None] * d, axis=1) < cfg.extent_band
+    beyond_lo = int(np.count_nonzero(near & (tb < w_lo - cfg.lug_margin)))
+    beyond_hi = int(np.count_nonzero(near & (tb > w_hi + cfg.lug_margin)))
+    length = w_hi - w_lo
+    lug_evidence = min(beyond_lo, beyond_hi)
+    lug = _confidence(lug_evidence - 10.0, 5.0) * _confidence(cfg.max_lug_length - length, 0.05)
+    scores["lug"] = tee * lug
+    scores["fillet"] = tee * (1.0 - lug)
+    if not concave:
+        notes.append(f"the plates form an outside corner (opening {math.degrees(opening):.1f}°)")
+    joint = max(scores, key=scores.get)
+    if joint == "lug":
+        ends = (pt + (w_lo - 0.0) * d, pt + w_hi * d)
+        mid_t = 0.5 * (w_lo + w_hi)
+        pt, d2 = _intersection(a.normal, a.offset, b.normal, b.offset, pt + mid_t * d)
+        d = _orient(d2)
+        cov = line_covariance(pats, pt)
+    bis = a.normal + b.normal
+    axis = -bis if concave else bis
+    torch = _torch(pt, axis, d, cfg.travel_angle)
+    labels = np.full(len(p), -1)
+    labels[a.mask] = 0
+    labels[b.mask] = 1
+    return SeamEstimate(
+        joint,
+        scores[joint],
+        pt,
+        d,
+        ends,
+        cov,
+        opening,
+        math.nan,
+        math.nan,
+        pats,
+        labels,
+        torch,
+        scores,
+        notes,
+        time.perf_counter() - t0,
+    )
+
+
+# -- lap and butt: one plane family -------------------------------------------------------------
+
+
+def _edge_from_points(q2, cfg, rng, what):
+    fit = _fit_line_2d(q2, cfg.line_tolerance, rng, cfg.min_crossings)
+    if fit is None:
+        return None
+    return fit
+
+
+def _side_split(p, c2d, d2d, origin, e1, e2):
+    q = _plane_coords(p, origin, e1, e2) - c2d
+    return q @ np.array([-d2d[1], d2d[0]])
+
+
+def _lift(c2d, d2d, origin, e1, e2):
+    """A 2D line in a plane's coordinates as a 3D point and unit direction."""
+    pt = origin + c2d[0] * e1 + c2d[1] * e2
+    d = d2d[0] * e1 + d2d[1] * e2
+    return pt, d / np.linalg.norm(d)
+
+
+def _lap(sweep, x6, n0, c0, family, cfg, notes, rng, t0):
+    """A lap joint in the points ``family`` (near one plane n0 . x = c0), or None if no step."""
+    p = sweep.points
+    idx = np.flatnonzero(family)
+    starts = _scan_starts(sweep.scan_index[idx])
+    e = p[idx] @ n0 - c0
+    at, stat = _mean_shift_costs(e, starts)
+    # A single plane through both plates leans across the step and takes up part of it, so
+    # this first look takes weaker change points; the line through them has to agree, and the
+    # two-plane split below is the strong test.
+    ok = (at > 0) & (stat > 0.5 * cfg.change_stat * cfg.sigma**2)
+    if np.count_nonzero(ok) < cfg.min_crossings:
+        return None
+    e1, e2 = tangent_basis(n0)
+    origin = n0 * c0
+    j = at[ok]
+    onp = _on_plane(p[idx], sweep.origins[idx], sweep.directions[idx], n0, c0)
+    q2 = 0.5 * (_plane_coords(onp[j - 1], origin, e1, e2) + _plane_coords(onp[j], origin, e1, e2))
+    fit = _fit_line_2d(q2, 2.0 * cfg.line_tolerance, rng, cfg.min_crossings)
+    if fit is None:
+        return None
+    c2d, d2d, _ = fit
+    pats = None
+    for _round in range(3):
+        s = _side_split(p[idx], c2d, d2d, origin, e1, e2)
+        margin = cfg.line_tolerance
+        ma = np.zeros(len(p), bool)
+        mb = np.zeros(len(p), bool)
+        ma[idx[s < -margin]] = True
+        mb[idx[s > margin]] = True
+        if min(np.count_nonzero(ma), np.count_nonzero(mb)) < cfg.min_plane_points:
+            return None
+        pats = [_refit(x6, ma, n0, c0), _refit(x6, mb, n0, c0)]
+        # The two-plane split along each scan, from both plates' residuals.
+        ea = (p[idx] @ pats[0].normal - pats[0].offset) ** 2
+        eb = (p[idx] @ pats[1].normal - pats[1].offset) ** 2
+        at2, gain = _segment_costs(np.stack([ea, eb], axis=1), starts)
+        ok2 = (at2 > 0) & (gain > cfg.change_stat * cfg.sigma**2)
+        if np.count_nonzero(ok2) < cfg.min_crossings:
+            return None
+        j = at2[ok2]
+        q2 = 0.5 * (
+            _plane_coords(onp[j - 1], origin, e1, e2) + _plane_coords(onp[j], origin, e1, e2)
+        )
+        fit = _fit_line_2d(q2, cfg.line_tolerance, rng, cfg.min_crossings)
+        if fit is None:
+            return None
+        c2d, d2d, inl = fit
+    a, b = pats
+    angle = math.acos(max(-1.0, min(1.0, float(a.normal @ b.normal))))
+    pt0, d = _lift(c2d, d2d, origin, e1, e2)
+    sa = float(pt0 @ a.normal - a.offset)
+    sb = float(pt0 @ b.normal - b.offset)
+    step = abs(sa - sb) if angle < cfg.parallel_angle else math.nan
+    if not (angle < cfg.parallel_angle) or not step >= cfg.min_step:
+        return None
+    if step > cfg.max_step:
+        raise SeamError(
+            f"two parallel plates {step * 1000:.0f} mm apart (max_step {cfg.max_step * 1000:.0f} "
+            "mm): not a lap joint, no seam between them",
+            "no_seam",
+        )
+    upper, lower = (a, b) if sa < sb else (b, a)  # the plate nearer the sensor: n . x - c > 0
+    # The edge line on the upper plate.
+    pt = pt0 - (pt0 @ upper.normal - upper.offset) * upper.normal
+    d = d - (d @ upper.normal) * upper.normal
+    d = _orient(d / np.linalg.norm(d))
+    # Along the line: the change points on it.
+    t_on = (q2[inl] - c2d) @ d2d
+    t_on = t_on if (d2d[0] * e1 + d2d[1] * e2) @ d > 0 else -t_on
+    lo, hi = float(t_on.min()), float(t_on.max())
+    mid = pt + 0.5 * (lo + hi) * d
+    ends = (pt + lo * d, pt + hi * d)
+    cov = _edge_covariance(q2[inl], c2d, d2d, e1, e2, d, upper, len(t_on))
+    # The weld: in the corner of the edge face and the lower plate.
+    into_lower = np.cross(d, upper.normal)
+    # into_lower points from the upper plate's side toward the lower one's.
+    side_up = float(np.median(p[upper.mask] @ into_lower - mid @ into_lower))
+    if side_up > 0:
+        into_lower = -into_lower
+    root = mid - step * upper.normal
+    torch = _torch(root, -(lower.normal + into_lower), d, cfg.travel_angle)
+    conf = _confidence(step - cfg.min_step, cfg.min_step / 2)
+    labels = np.full(len(p), -1)
+    labels[lower.mask] = 0 if lower is a else 1
+    labels[upper.mask] = 1 if lower is a else 0
+    return SeamEstimate(
+        "lap",
+        conf,
+        mid,
+        d,
+        ends,
+        cov,
+        math.nan,
+        math.nan,
+        step,
+        pats,
+        labels,
+        torch,
+        {"lap": conf, "butt": 1 - conf},
+        notes,
+        time.perf_counter() - t0,
+    )
+
+
+def _edge_covariance(q2, c2d, d2d, e1, e2, d3, plane, n):
+    """6x6 covariance of an edge line fitted in a plane: across the line in the plane from the
+    line fit's scatter (its offset and angle), out of the plane from the plane's covariance."""
+    nrm2 = np.array([-d2d[1], d2d[0]])
+    r = (q2 - c2d) @ nrm2
+    t = (q2 - c2d) @ d2d
+    s2 = float(r @ r) / max(len(r) - 2, 1)
+    var_off = s2 / max(len(r), 1)
+    var_ang = s2 / max(float(t @ t), 1e-12)
+    m3 = nrm2[0] * e1 + nrm2[1] * e2
+    m3 = m3 / np.linalg.norm(m3)
+    cov = np.zeros((6, 6))
+    cov[:3, :3] = var_off * np.outer(m3, m3) + plane.offset_variance * np.outer(
+        plane.normal, plane.normal
+    )
+    cov[3:, 3:] = var_ang * np.outer(m3, m3) + plane.normal_covariance
+    return cov
+
+
+def _butt(sweep, x6, pat, cfg, notes, rng, t0):
+    """A butt joint: a line of missing beams across one plate, or None."""
+    p, u = sweep.points, sweep.directions
+    idx = np.flatnonzero(pat.mask)
+    if len(idx) < 2 * cfg.min_plane_points:
+        return None
+    si = sweep.scan_index[idx]
+    same = si[1:] == si[:-1]
+    # Beam steps between consecutive points of the plate in each scan, from their directions.
+    cosang = np.clip(np.sum(u[idx[1:]] * u[idx[:-1]], axis=1), -1.0, 1.0)
+    ang = np.arccos(cosang)
+    inc = float(np.median(ang[same])) if np.any(same) else 0.0
+    if not inc > 0:
+        return None
+    steps = np.rint(ang / inc).astype(int)
+    hole = same & (steps >= 2)
+    if np.count_nonzero(hole) < cfg.min_crossings:
+        return None
+    onp = _on_plane(p[idx], sweep.origins[idx], u[idx], pat.normal, pat.offset)
+    e1, e2 = pat.e1, pat.e2
+    origin = pat.normal * pat.offset
+    q = _plane_coords(onp, origin, e1, e2)
+    mids = 0.5 * (q[1:] + q[:-1])
+    fit = _fit_line_2d(mids[hole], cfg.line_tolerance, rng, cfg.min_crossings)
+    if fit is None:
+        return None
+    c2d, d2d, _ = fit
+    nrm2 = np.array([-d2d[1], d2d[0]])
+    for _round in range(2):
+        s = (q - c2d) @ nrm2
+        cross = same & (np.sign(s[1:]) != np.sign(s[:-1])) & (np.abs(s[1:] - s[:-1]) < 0.05)
+        if np.count_nonzero(cross) < cfg.min_crossings:
+            return None
+        fit = _fit_line_2d(mids[cross], cfg.line_tolerance, rng, cfg.min_crossings)
+        if fit is None:
+            return None
+        c2d, d2d, inl = fit
+        nrm2 = np.array([-d2d[1], d2d[0]])
+    s = (q - c2d) @ nrm2
+    # Something standing on the plate along the line (a web seen edge-on casts a shadow that
+    # looks like a gap): points in front of the plate near the line.
+    res = p @ pat.normal - pat.offset
+    onp_all = _on_plane(p, sweep.origins, u, pat.normal, pat.offset)
+    s_all = (_plane_coords(onp_all, origin, e1, e2) - c2d) @ nrm2
+    front = int(np.count_nonzero((res > cfg.band) & (np.abs(s_all) < 2.0 * cfg.extent_band)))
+    if front >= cfg.min_crossings:
+        raise SeamError(
+            f"a line of missing beams across one plate, but {front} points stand in front of the "
+            "plate along it: a surface seen edge-on (a web under grazing beams?), too few points "
+            f"to fit (min_plane_points {cfg.min_plane_points}); turn the sensor toward the joint",
+            "no_seam",
+        )
+    cross = same & (np.sign(s[1:]) != np.sign(s[:-1])) & (np.abs(s[1:] - s[:-1]) < 0.05)
+    w = np.abs(s[1:] - s[:-1])[cross]
+    missing = (steps[cross] - 1).clip(min=0)
+    gap = float(np.mean(w * missing / (missing + 1)))
+    if not np.any(missing > 0):
+        return None
+    mids_c = mids[cross]
+    t_on = (mids_c - c2d) @ d2d
+    pt, d = _lift(c2d, d2d, origin, e1, e2)
+    if d @ _orient(d) < 0:
+        t_on = -t_on
+    d = _orient(d)
+    lo, hi = float(t_on.min()), float(t_on.max())
+    mid = pt + 0.5 * (lo + hi) * d
+    ends = (pt + lo * d, pt + hi * d)
+    # The two plates on either side.
+    side = np.zeros(len(p))
+    side[idx] = s
+    ma = pat.mask & (side < -cfg.line_tolerance)
+    mb = pat.mask & (side > cfg.line_tolerance)
+    if min(np.count_nonzero(ma), np.count_nonzero(mb)) < cfg.min_plane_points:
+        return None
+    pats = [_refit(x6, ma, pat.normal, pat.offset), _refit(x6, mb, pat.normal, pat.offset)]
+    cov = _edge_covariance(mids_c, c2d, d2d, e1, e2, d, pat, len(t_on))
+    torch = _torch(mid, -pat.normal, d, cfg.travel_angle)
+    frac = float(np.count_nonzero(missing > 0)) / len(missing)
+    conf = _confidence(np.count_nonzero(missing > 0) - cfg.min_crossings, cfg.min_crossings / 2)
+    labels = np.full(len(p), -1)
+    labels[ma], labels[mb] = 0, 1
+    notes.append(f"{np.count_nonzero(cross)} scans cross the gap, {frac:.0%} with missing beams")
+    return SeamEstimate(
+        "butt",
+        conf,
+        mid,
+        d,
+        ends,
+        cov,
+        math.nan,
+        gap,
+        math.nan,
+        pats,
+        labels,
+        torch,
+        {"butt": conf},
+        notes,
+        time.perf_counter() - t0,
+    )
+
+
+# -- entry point --------------------------------------------------------------------------------
+
+
+def detect_seam(sweep: Sweep, config: SeamConfig = SeamConfig(), expected: str = "auto"):
+    """The seam of the joint a sweep shows (see the module doc); SeamError with a reason when
+    it shows none, more than one, or not the ``expected`` one."""
+    t0 = time.perf_counter()
+    cfg = config
+    if expected not in EXPECTED:
+        raise SeamError(
+            f"expected joint must be one of {', '.join(EXPECTED)}, got {expected!r}", "degenerate"
+        )
+    if not isinstance(sweep, Sweep):
+        raise SeamError("detect_seam needs a Sweep (the beams, not bare points)", "degenerate")
+    n = len(sweep)
+    if n < 2 * cfg.min_plane_points:
+        raise SeamError(
+            f"only {n} points in the sweep (two plates need 2 x min_plane_points "
+            f"{cfg.min_plane_points}); is the joint in range?",
+            "degenerate",
+        )
+    if not np.isfinite(sweep.points).all():
+        raise SeamError("the sweep has non-finite points", "degenerate")
+    notes: list = []
+    rng = np.random.default_rng(cfg.seed)
+    x6 = stack_beams(sweep.points, sweep.directions)
+    found = _find_planes(sweep, cfg, notes)
+    if not found:
+        raise SeamError("no plane of min_plane_points points in the sweep", "degenerate")
+    if len(found) >= 3:
+        raise SeamError(
+            "three planes where a joint has two ("
+            + ", ".join(f"{int(np.count_nonzero(m))}" for _, _, m in found)
+            + " points): the sweep shows more than one joint or a third surface; narrow the "
+            "sweep or move the sensor",
+            "no_seam",
+        )
+    est = None
+    if len(found) == 2:
+        (n1, _, _), (n2, _, _) = found
+        ang = math.acos(min(1.0, abs(float(n1 @ n2))))
+        if ang >= cfg.parallel_angle:
+            est = _two_planes(sweep, x6, found, cfg, notes, t0)
+    if est is None:
+        # One plane family: the largest plane, with what lies within max_step of it.
+        n0, c0, m0 = found[0]
+        pat = _refit(x6, m0, n0, c0)
+        family = np.abs(sweep.points @ pat.normal - pat.offset) < cfg.max_step + cfg.band
+        if len(found) == 2:
+            n1, c1, _ = found[1]
+            sep = abs(float(sweep.points[found[1][2]].mean(axis=0) @ pat.normal) - pat.offset)
+            if sep > cfg.max_step + cfg.band:
+                raise SeamError(
+                    f"two parallel plates {sep * 1000:.0f} mm apart (max_step "
+                    f"{cfg.max_step * 1000:.0f} mm): no joint between them",
+                    "no_seam",
+                )
+        est = _lap(sweep, x6, pat.normal, pat.offset, family, cfg, notes, rng, t0)
+        if est is None:
+            est = _butt(sweep, x6, pat, cfg, notes, rng, t0)
+        if est is None:
+            raise SeamError(
+                f"one plate only ({pat.num_points} points, no second plane, no step and no gap "
+                "along the scans): no seam in the sweep",
+                "no_seam",
+            )
+    if expected != "auto" and est.joint != expected:
+        raise SeamError(
+            f"asked for a {expected} joint, the sweep shows a {est.joint} "
+            f"(confidence {est.confidence:.2f}): {est.message()}",
+            "mismatch",
+        )
+    est.compute_time = time.perf_counter() - t0
+    return est
