@@ -377,7 +377,7 @@ def _on_plane(points, origins, directions, n, c):
 # -- the seam from two planes -------------------------------------------------------------------
 
 
-def _intersection(n1, c1, n2, c2, ref):
+def intersection_line(n1, c1, n2, c2, ref):
     """The line of two planes: (point nearest ``ref``, unit direction)."""
     d = np.cross(n1, n2)
     d = d / np.linalg.norm(d)
@@ -403,7 +403,7 @@ def _line_jacobian(planes, ref, h: float = 1e-7):
             m = pl.normal + a * pl.e1 + b * pl.e2
             s = np.linalg.norm(m)
             out.append((m / s, (pl.offset + dc) / s))
-        pt, d = _intersection(out[0][0], out[0][1], out[1][0], out[1][1], ref)
+        pt, d = intersection_line(out[0][0], out[0][1], out[1][0], out[1][1], ref)
         return np.r_[pt, d]
 
     base = line(np.zeros(6))
@@ -494,7 +494,7 @@ def _first_visible(o, u, p, only1, only2, planes, margin):
     (n1, c1), (n2, c2) = planes
     ref = p.mean(axis=0)
     try:
-        pt, d = _intersection(n1, c1, n2, c2, ref)
+        pt, d = intersection_line(n1, c1, n2, c2, ref)
     except np.linalg.LinAlgError:
         return np.ones(len(o), bool)
     hits = []
@@ -553,7 +553,7 @@ def _two_planes(sweep, x6, found, cfg, notes, t0):
     a, b = pats
     angle = math.acos(max(-1.0, min(1.0, float(a.normal @ b.normal))))
     ref = np.r_[p[a.mask].mean(axis=0) * 0.5 + p[b.mask].mean(axis=0) * 0.5]
-    pt, d = _intersection(a.normal, a.offset, b.normal, b.offset, ref)
+    pt, d = intersection_line(a.normal, a.offset, b.normal, b.offset, ref)
     d = _orient(d)
     ext = _extent([p[a.mask], p[b.mask]], pt, d, cfg.extent_band)
     if ext is None:
@@ -563,7 +563,7 @@ def _two_planes(sweep, x6, found, cfg, notes, t0):
             "no_seam",
         )
     mid = pt + 0.5 * (ext[0] + ext[1]) * d
-    pt, d2 = _intersection(a.normal, a.offset, b.normal, b.offset, mid)
+    pt, d2 = intersection_line(a.normal, a.offset, b.normal, b.offset, mid)
     d = _orient(d2)
     ends = (
         pt + (ext[0] - 0.5 * (ext[0] + ext[1])) * d,
@@ -609,7 +609,7 @@ def _two_planes(sweep, x6, found, cfg, notes, t0):
     if joint == "lug":
         ends = (pt + (w_lo - 0.0) * d, pt + w_hi * d)
         mid_t = 0.5 * (w_lo + w_hi)
-        pt, d2 = _intersection(a.normal, a.offset, b.normal, b.offset, pt + mid_t * d)
+        pt, d2 = intersection_line(a.normal, a.offset, b.normal, b.offset, pt + mid_t * d)
         d = _orient(d2)
         cov = line_covariance(pats, pt)
     bis = a.normal + b.normal
