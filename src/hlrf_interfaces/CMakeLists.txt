@@ -11,11 +11,13 @@ find_package(sensor_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Plane.msg"
   "msg/AlignMeasurement.msg"
+  "msg/Seam.msg"
   "srv/AlignTool.srv"
   "srv/MoveTool.srv"
   "action/DetectPlane.action"
   "action/MoveWrist.action"
   "action/AlignPlane.action"
+  "action/DetectSeam.action"
   DEPENDENCIES std_msgs geometry_msgs sensor_msgs action_msgs
 )
 

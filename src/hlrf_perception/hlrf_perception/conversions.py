@@ -10,7 +10,7 @@ from visualization_msgs.msg import Marker
 from hlrf_geometry.geometry import (
     quaternion_z_to,
 )
-from hlrf_interfaces.msg import Plane
+from hlrf_interfaces.msg import Plane, Seam
 
 from .inputs import NS, ScanData, scan_data, stamp_ns  # noqa: F401 - re-exported
 from .plane_fit import PlaneEstimate
@@ -124,6 +124,93 @@ def plane_marker(
     m.scale.z = float(thickness)
     m.color.r, m.color.g, m.color.b, m.color.a = 0.2, 0.6, 1.0, 0.6
     return m
+
+
+def _patch_plane_msg(pl, header, points) -> Plane:
+    """The Plane message of one plate of a seam (seam.PlanePatch; ``points``: its points)."""
+    m = Plane()
+    m.header = header
+    c = points.mean(axis=0) if len(points) else pl.normal * pl.offset
+    c = c - (c @ pl.normal - pl.offset) * pl.normal
+    m.point.x, m.point.y, m.point.z = (float(v) for v in c)
+    m.normal.x, m.normal.y, m.normal.z = (float(v) for v in pl.normal)
+    m.offset = float(pl.offset)
+    m.normal_covariance = [float(v) for v in pl.normal_covariance.reshape(9)]
+    m.plane_angle = float(np.arccos(np.clip(abs(pl.normal[2]), 0.0, 1.0)))
+    m.rms_residual = float(pl.rms)
+    m.num_points = m.num_inliers = int(pl.num_points)
+    m.method = "range_ml"
+    return m
+
+
+def seam_msg(est, header, points) -> Seam:
+    """The Seam message of a seam.SeamEstimate; ``points``: the sweep's points in the same
+    frame (for each plate's mean point)."""
+    from hlrf_geometry.conversions import pose_msg
+
+    m = Seam()
+    m.header = header
+    m.joint_type = est.joint
+    m.confidence = float(est.confidence)
+    m.candidate_types = list(est.scores)
+    m.candidate_scores = [float(v) for v in est.scores.values()]
+    m.point.x, m.point.y, m.point.z = (float(v) for v in est.point)
+    m.direction.x, m.direction.y, m.direction.z = (float(v) for v in est.direction)
+    m.start.x, m.start.y, m.start.z = (float(v) for v in est.extent[0])
+    m.end.x, m.end.y, m.end.z = (float(v) for v in est.extent[1])
+    m.covariance = [float(v) for v in np.asarray(est.covariance, dtype=float).reshape(36)]
+    m.direction_sd = float(est.direction_sd)
+    m.position_sd = float(est.position_sd)
+    m.opening_angle = float(est.opening_angle)
+    m.gap = float(est.gap)
+    m.step = float(est.step)
+    pts = np.asarray(points, dtype=float)
+    m.planes = [_patch_plane_msg(pl, header, pts[pl.mask]) for pl in est.planes]
+    m.torch = pose_msg(est.torch)
+    m.message = est.message()
+    m.compute_time = float(est.compute_time)
+    return m
+
+
+def seam_markers(est, header, points, size: float = 0.25):
+    """RViz markers of a seam: the line over its extent (red), each plate as a thin box around
+    its points near the seam (blue, green) and the torch as an arrow onto the seam point."""
+    from geometry_msgs.msg import Point
+    from visualization_msgs.msg import MarkerArray
+
+    from hlrf_geometry.conversions import pose_msg
+    from hlrf_geometry.geometry import homogeneous, rotation_between
+
+    arr = MarkerArray()
+    line = Marker(header=header, ns="hlrf_seam", id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
+    line.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in est.extent]
+    line.pose.orientation.w = 1.0
+    line.scale.x = 0.004
+    line.color.r, line.color.a = 1.0, 1.0
+    arr.markers.append(line)
+    pts = np.asarray(points, dtype=float)
+    colours = ((0.2, 0.5, 1.0), (0.2, 0.9, 0.3))
+    for i, pl in enumerate(est.planes):
+        q = pts[pl.mask]
+        c = q.mean(axis=0) if len(q) else est.point
+        c = c - (c @ pl.normal - pl.offset) * pl.normal
+        box = Marker(header=header, ns="hlrf_seam", id=1 + i, type=Marker.CUBE, action=Marker.ADD)
+        box.pose = pose_msg(homogeneous(rotation_between((0.0, 0.0, 1.0), pl.normal), c))
+        box.scale.x = box.scale.y = float(size)
+        box.scale.z = 0.002
+        box.color.r, box.color.g, box.color.b = colours[i % 2]
+        box.color.a = 0.4
+        arr.markers.append(box)
+    torch = Marker(header=header, ns="hlrf_seam", id=9, type=Marker.ARROW, action=Marker.ADD)
+    z = est.torch[:3, 2]
+    tip = est.torch[:3, 3]
+    tail = tip - 0.1 * z
+    torch.points = [Point(x=float(a), y=float(b), z=float(c)) for a, b, c in (tail, tip)]
+    torch.pose.orientation.w = 1.0
+    torch.scale.x, torch.scale.y, torch.scale.z = 0.006, 0.012, 0.02
+    torch.color.r, torch.color.g, torch.color.b, torch.color.a = 1.0, 0.6, 0.0, 1.0
+    arr.markers.append(torch)
+    return arr
 
 
 def input_diagnostics(node: str, drops: dict, values: dict, stamp):

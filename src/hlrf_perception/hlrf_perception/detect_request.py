@@ -83,11 +83,12 @@ def _finite(name: str, v: float) -> float:
 
 
 def plan_detection(goal, d: DetectDefaults, methods) -> DetectPlan:
-    """``goal``: anything with the DetectPlane goal's fields (the message itself)."""
+    """``goal``: anything with the DetectPlane goal's fields (the message itself); a
+    DetectSeam goal has no ``method`` (the default one is planned) nor ``round_trip``."""
     mode = str(goal.mode or "stop_and_go")
     if mode not in MODES:
         raise GoalError(f"mode = {goal.mode!r} is not one of {', '.join(MODES)}")
-    method = str(goal.method or d.method)
+    method = str(getattr(goal, "method", "") or d.method)
     if method not in methods:
         raise GoalError(f"method = {goal.method!r} is not one of {', '.join(sorted(methods))}")
 
@@ -129,7 +130,7 @@ def plan_detection(goal, d: DetectDefaults, methods) -> DetectPlan:
         raise GoalError(f"timeout = {timeout!r} s must be in [0, {d.max_timeout:g}] (0 = default)")
     timeout = timeout or d.passive_timeout
 
-    round_trip = bool(goal.round_trip)
+    round_trip = bool(getattr(goal, "round_trip", False))
     if round_trip and mode != "continuous":
         raise GoalError(f"round_trip = true needs mode continuous, not {mode}")
 
@@ -161,3 +162,23 @@ def plan_detection(goal, d: DetectDefaults, methods) -> DetectPlan:
     return DetectPlan(
         mode, method, start, end, step, stops, velocity, timeout, round_trip, return_scans
     )
+
+
+def plan_seam(goal, d: DetectDefaults, methods, expected_joints, max_travel: float):
+    """A DetectSeam goal: its sweep as plan_detection plans a DetectPlane's, and the seam's own
+    fields: (plan, expected joint, travel angle or None for the node's parameter)."""
+    plan = plan_detection(goal, d, methods)
+    expected = str(goal.expected_joint or "auto")
+    if expected not in expected_joints:
+        raise GoalError(
+            f"expected_joint = {goal.expected_joint!r} is not one of {', '.join(expected_joints)}"
+        )
+    travel = float(goal.travel_angle)
+    if math.isnan(travel):
+        return plan, expected, None
+    if not abs(travel) <= max_travel:
+        raise GoalError(
+            f"travel_angle = {_deg(travel)} is not within ±{_deg(max_travel)} (NaN: the node's "
+            "seam_travel_angle)"
+        )
+    return plan, expected, travel

@@ -387,6 +387,52 @@ TABLE = ParamTable(
             hi=1.0,
             tighten="down",
         ),
+        # DetectSeam (hlrf_perception.seam.SeamConfig).
+        Param(
+            "seam_sigma",
+            0.010 / math.sqrt(3.0),
+            "DetectSeam: the sensor's range noise (sd, m); a point is on a plate within "
+            "seam_band_sigmas of it",
+            lo=1e-4,
+            hi=0.1,
+        ),
+        Param(
+            "seam_band_sigmas",
+            2.5,
+            "DetectSeam: band of a plate, in seam_sigma",
+            lo=1.0,
+            hi=10.0,
+        ),
+        Param(
+            "seam_min_plane_points",
+            200,
+            "DetectSeam: fewest points of a plate to trust it (smaller: set aside, named)",
+            lo=10,
+            tighten="up",
+        ),
+        Param(
+            "seam_min_plane_width",
+            0.02,
+            "DetectSeam: narrowest plate to trust (2 sd across its long axis, m)",
+            lo=0.001,
+            hi=1.0,
+            tighten="up",
+        ),
+        Param(
+            "seam_max_step",
+            0.04,
+            "DetectSeam: largest step of a lap joint (m); parallel plates farther apart have "
+            "no seam",
+            lo=0.005,
+            hi=0.5,
+        ),
+        Param(
+            "seam_travel_angle",
+            math.radians(10.0),
+            "DetectSeam: push angle of the torch along the travel (rad)",
+            lo=-math.radians(59.0),
+            hi=math.radians(59.0),
+        ),
     ],
     checks=[_limits_in_order],
 )
@@ -456,6 +502,21 @@ class DetectorConfig:
             return TABLE.resolved(self.values, name)
         except KeyError:
             raise AttributeError(name) from None
+
+    def seam(self, travel_angle: float | None = None):
+        """The seam detector's configuration (``travel_angle``: a goal's, else the
+        parameter's)."""
+        from .seam import SeamConfig
+
+        v = self.values
+        return SeamConfig(
+            sigma=v["seam_sigma"],
+            band_sigmas=v["seam_band_sigmas"],
+            min_plane_points=int(v["seam_min_plane_points"]),
+            min_plane_width=v["seam_min_plane_width"],
+            max_step=v["seam_max_step"],
+            travel_angle=v["seam_travel_angle"] if travel_angle is None else travel_angle,
+        )
 
     @property
     def rules(self) -> SoundnessRules:

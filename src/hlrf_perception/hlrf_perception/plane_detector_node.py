@@ -23,7 +23,7 @@ from rclpy.action import ActionClient
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
-from visualization_msgs.msg import Marker
+from visualization_msgs.msg import Marker, MarkerArray
 
 from hlrf_common.goals import GoalFailed
 from hlrf_common.node_main import LATCHED, HlrfNode
@@ -36,8 +36,8 @@ from hlrf_common.waits import (
     WaitTimeout,
 )
 from hlrf_geometry.conversions import plane_msg_in_frame, pose_msg
-from hlrf_interfaces.action import DetectPlane, MoveWrist
-from hlrf_interfaces.msg import Plane
+from hlrf_interfaces.action import DetectPlane, DetectSeam, MoveWrist
+from hlrf_interfaces.msg import Plane, Seam
 
 from . import pipeline
 from .continuous import passive_window
@@ -47,13 +47,17 @@ from .conversions import (
     plane_msg,
     plane_pose,
     scan_msg,
+    seam_markers,
+    seam_msg,
     sweep_cloud,
 )
-from .detect_request import DetectDefaults, GoalError, plan_detection
+from .detect_request import DetectDefaults, GoalError, plan_detection, plan_seam
 from .detector_config import TABLE, DetectorConfig
 from .detector_session import Inputs
 from .estimators import METHODS
 from .inputs import DropCounter
+from .seam import EXPECTED, SeamError, detect_seam
+from .soundness import check_seam
 from .sweep import SweepError
 
 INPUT_QOS = QoSProfile(
@@ -87,10 +91,16 @@ class PlaneDetector(HlrfNode):
         self._last_outcome = "no goal yet"
         self._inputs = Inputs(self, lambda: self.p.idle_unsubscribe)
         self.detect = self.goal_server(DetectPlane, "detect_plane", self._run)
+        # DetectSeam: the same sweeps, the seam of the joint they show (hlrf_perception.seam).
+        self._seam_pub = self.create_publisher(Seam, "seam", LATCHED)
+        self._seam_base_pub = self.create_publisher(Seam, "seam_base", LATCHED)
+        self._seam_marker_pub = self.create_publisher(MarkerArray, "seam_markers", 2)
+        self.detect_seam = self.goal_server(DetectSeam, "detect_seam", self._run_seam)
         self.create_timer(1.0, self._publish_diagnostics)
         self._publish_mounting()
         self.get_logger().info(
-            f"plane_detector ready: action /detect_plane; mounting from {self.cfg.mounting_source}"
+            "plane_detector ready: actions /detect_plane, /detect_seam; mounting from "
+            f"{self.cfg.mounting_source}"
         )
 
     # -- helpers --------------------------------------------------------------------------
@@ -143,23 +153,58 @@ class PlaneDetector(HlrfNode):
     # -- the action -----------------------------------------------------------------------
 
     async def _run(self, goal_handle, scope):
-        t0 = time.monotonic()
         try:
             plan = plan_detection(goal_handle.request, self._defaults(), METHODS)
         except GoalError as e:
             raise GoalFailed(f"refused: {e}", error="bad_goal") from None
-        self.get_logger().info(f"/detect_plane: {plan.describe()}")
+        return await self._sweep_and(
+            goal_handle, scope, plan, self.detect, self.detect_seam, DetectPlane, self._finish
+        )
+
+    async def _run_seam(self, goal_handle, scope):
+        try:
+            plan, expected, travel = plan_seam(
+                goal_handle.request,
+                self._defaults(),
+                METHODS,
+                EXPECTED,
+                TABLE["seam_travel_angle"].hi,
+            )
+        except GoalError as e:
+            raise GoalFailed(f"refused: {e}", error="bad_goal") from None
+
+        def finish(plan, swept, session, t0):
+            return self._finish_seam(plan, swept, session, t0, expected, travel)
+
+        return await self._sweep_and(
+            goal_handle, scope, plan, self.detect_seam, self.detect, DetectSeam, finish
+        )
+
+    async def _sweep_and(self, goal_handle, scope, plan, server, other, action, finish):
+        """One goal of either action: the sweep ``plan`` asks for, then ``finish`` (its
+        result). The two actions share the wrist: a goal of one while the other runs ends
+        busy."""
+        t0 = time.monotonic()
+        name = "detect_plane" if action is DetectPlane else "detect_seam"
+        if other.busy:
+            raise GoalFailed(
+                f"busy: a /{'detect_seam' if action is DetectPlane else 'detect_plane'} goal is "
+                "running (the two share the wrist; one goal at a time)",
+                error="busy",
+            )
+        self.get_logger().info(f"/{name}: {plan.describe()}")
         session = self._inputs.open()
         try:
             await self._clock_running(scope)
             try:
+                fb = action.Feedback
                 if plan.mode == "stop_and_go":
-                    swept = await self._stop_and_go(goal_handle, scope, plan, session)
+                    swept = await self._stop_and_go(goal_handle, scope, plan, session, fb)
                 elif plan.mode == "continuous":
-                    swept = await self._continuous(goal_handle, scope, plan, session)
+                    swept = await self._continuous(goal_handle, scope, plan, session, fb)
                 else:
-                    swept = await self._passive(goal_handle, scope, plan, session)
-                return self._finish(plan, swept, session, t0)
+                    swept = await self._passive(goal_handle, scope, plan, session, fb)
+                return finish(plan, swept, session, t0)
             except pipeline.PipelineError as e:
                 raise GoalFailed(str(e), error=e.code) from None
         except GoalFailed as e:
@@ -167,12 +212,12 @@ class PlaneDetector(HlrfNode):
                 e = await session.named_conflict(scope)
             self._last_outcome = f"aborted: {e}"
             self._goals["aborted"] += 1
-            e.fields.update(self._partial(session, t0))
+            e.fields.update(self._partial(session, t0, action))
             raise e from None
         except (Interrupted, WaitError) as e:
             self._last_outcome = f"aborted: {e}"
             self._goals["aborted"] += 1
-            self.detect.set_partial(goal_handle, **self._partial(session, t0))
+            server.set_partial(goal_handle, **self._partial(session, t0, action))
             raise
         finally:
             self._inputs.close(session)
@@ -205,18 +250,19 @@ class PlaneDetector(HlrfNode):
         except WaitError:
             raise GoalFailed(f"timeout: {on_timeout()}", error="timeout") from None
 
-    def _partial(self, session, t0) -> dict:
-        return {
+    def _partial(self, session, t0, action=DetectPlane) -> dict:
+        out = {
             "scans_dropped": session.gate.scan_drops.total,
             "drop_reasons": session.drop_lines(),
             "duration": time.monotonic() - t0,
-            "latency": math.nan,
-            "latency_sd": math.nan,
         }
+        if action is DetectPlane:
+            out.update(latency=math.nan, latency_sd=math.nan)
+        return out
 
-    async def _stop_and_go(self, goal_handle, scope, plan, session):
+    async def _stop_and_go(self, goal_handle, scope, plan, session, feedback=None):
         sg = pipeline.StopAndGo(self.cfg)
-        fb = DetectPlane.Feedback()
+        fb = (feedback or DetectPlane.Feedback)()
         n = len(plan.stops)
         fb.scans_total = n
         session.publish_feedback(goal_handle, fb)  # started: 0 of n (and the heartbeat runs)
@@ -404,9 +450,9 @@ class PlaneDetector(HlrfNode):
             ),
         )
 
-    async def _continuous(self, goal_handle, scope, plan, session):
+    async def _continuous(self, goal_handle, scope, plan, session, feedback=None):
         p = self.p
-        fb = DetectPlane.Feedback()
+        fb = (feedback or DetectPlane.Feedback)()
         span = plan.end - plan.start
         per_pass = span / plan.velocity
         scan_time = 0.025
@@ -461,11 +507,11 @@ class PlaneDetector(HlrfNode):
         fb.scans_dropped = session.gate.scan_drops.total
         session.publish_feedback(goal_handle, fb)
 
-    async def _passive(self, goal_handle, scope, plan, session):
+    async def _passive(self, goal_handle, scope, plan, session, feedback=None):
         """No wrist command: wait until the joint states show the wrist has covered
         start..end (either way), then assemble the scans of that motion."""
         p = self.p
-        fb = DetectPlane.Feedback()
+        fb = (feedback or DetectPlane.Feedback)()
         # wrist_angle stays NaN until a joint state arrives: the goal is armed (it sees the
         # motion from its start) once a feedback shows scans_collected >= 1 and a finite
         # wrist_angle. The subscriptions of a detector idle for idle_unsubscribe s are made
@@ -568,6 +614,61 @@ class PlaneDetector(HlrfNode):
             f"{math.degrees(est.plane_angle):.3f} deg, rms {est.rms_residual * 1000:.2f} mm, "
             f"{plan.method} {est.compute_time * 1000:.2f} ms; "
             f"{session.gate.scan_drops.summary('scans')}{notes}{base_note}"
+        )
+        self._last_outcome = "succeeded"
+        self._goals["succeeded"] += 1
+        return r
+
+    def _finish_seam(self, plan, swept, session, t0, expected, travel):
+        """The seam of the sweep, published and returned; a sweep that shows none (or not the
+        joint asked for) ends with the reason, never a seam reported as success."""
+        p = self.p
+        conflict = session.watch_conflict()
+        if conflict is not None:
+            raise conflict
+        fields = {
+            "scans_used": swept.scans,
+            "wrist_angles": [float(a) for a in swept.wrist_angles],
+        }
+        sweep = swept.sweep
+        try:
+            est = detect_seam(sweep, self.cfg.seam(travel), expected=expected)
+        except SeamError as e:
+            raise GoalFailed(f"no seam: {e}", **fields, error=e.code) from None
+        problems = check_seam(est, self.cfg.rules, session.gate.dropped())
+        if problems:
+            raise GoalFailed(
+                f"unsound seam, not reported: {'; '.join(problems)} ({est.message()})",
+                **fields,
+                error="unsound",
+            )
+        header = Header(frame_id=p.wrist_frame)
+        header.stamp.sec, header.stamp.nanosec = divmod(swept.stamp_ns, 1_000_000_000)
+        msg = seam_msg(est, header, sweep.points)
+        fields["seam"] = msg
+        base_note = ""
+        pose, why = session.poses.during(swept.start_ns, swept.end_ns, p.pose_tolerance)
+        if pose is not None:
+            hb = Header(frame_id=p.base_frame, stamp=header.stamp)
+            fields["seam_base"] = seam_msg(
+                est.transformed(pose), hb, sweep.points @ pose[:3, :3].T + pose[:3, 3]
+            )
+        else:
+            base_note = f"; no seam in {p.base_frame}: {why}"
+        self._seam_pub.publish(msg)
+        if "seam_base" in fields:
+            self._seam_base_pub.publish(fields["seam_base"])
+        self._cloud_pub.publish(sweep_cloud(sweep.points, sweep.scan_index, sweep.ranges, header))
+        self._seam_marker_pub.publish(seam_markers(est, header, sweep.points))
+        r = DetectSeam.Result()
+        for k, v in {**self._partial(session, t0, DetectSeam), **fields}.items():
+            setattr(r, k, v)
+        r.success = True
+        notes = "".join(f"; {n}" for n in swept.notes)
+        r.message = (
+            f"{est.message()}; {swept.scans} scans, {len(sweep)} points, "
+            f"{est.compute_time * 1000:.1f} ms; {session.gate.scan_drops.summary('scans')}"
+            f"{notes}{base_note}"
         )
         self._last_outcome = "succeeded"
         self._goals["succeeded"] += 1

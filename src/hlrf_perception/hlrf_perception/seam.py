@@ -163,6 +163,42 @@ class SeamEstimate:
         p = np.eye(3) - np.outer(d, d)
         return math.sqrt(max(float(np.trace(p @ self.covariance[:3, :3] @ p)), 0.0))
 
+    def transformed(self, transform) -> "SeamEstimate":
+        """The same seam in another frame: ``transform`` 4x4 (x' = R x + t), e.g. B_W T."""
+        t = np.asarray(transform, dtype=float)
+        r, tr = t[:3, :3], t[:3, 3]
+        rr = np.zeros((6, 6))
+        rr[:3, :3] = rr[3:, 3:] = r
+        planes = []
+        for pl in self.planes:
+            n = r @ pl.normal
+            e1, e2 = tangent_basis(n)
+            # (a, b) in the new basis: the rotated old basis read in the new one; the offset
+            # moves by n' . t.
+            m = np.zeros((3, 3))
+            m[:2, :2] = np.stack([e1, e2], axis=1).T @ (r @ np.stack([pl.e1, pl.e2], axis=1))
+            m[2, 2] = 1.0
+            planes.append(
+                PlanePatch(n, pl.offset + float(n @ tr), m @ pl.cov @ m.T, e1, e2, pl.mask, pl.rms)
+            )
+        return SeamEstimate(
+            self.joint,
+            self.confidence,
+            r @ self.point + tr,
+            r @ self.direction,
+            tuple(r @ e + tr for e in self.extent),
+            rr @ self.covariance @ rr.T,
+            self.opening_angle,
+            self.gap,
+            self.step,
+            planes,
+            self.labels,
+            t @ self.torch,
+            dict(self.scores),
+            list(self.notes),
+            self.compute_time,
+        )
+
     def message(self) -> str:
         what = {
             "lap": f"step {self.step * 1000:.1f} mm",

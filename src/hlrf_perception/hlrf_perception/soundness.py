@@ -72,6 +72,45 @@ def points_per_scan(scan_index, num_scans: int) -> np.ndarray:
     return np.bincount(np.asarray(scan_index, dtype=np.int64), minlength=num_scans)
 
 
+def input_problems(dropped: dict | None, rules: SoundnessRules) -> list:
+    """What the goal's inputs lost: more than max_dropped_fraction of a stream dropped."""
+    out = []
+    for what, (n_drop, n_all) in (dropped or {}).items():
+        if n_all > 0 and n_drop / n_all > rules.max_dropped_fraction:
+            out.append(
+                f"{n_drop} of {n_all} {what} dropped ({n_drop / n_all:.0%}; "
+                f"max_dropped_fraction {rules.max_dropped_fraction:.0%})"
+            )
+    return out
+
+
+def rms_problems(rms: float, rules: SoundnessRules, what: str = "") -> list:
+    """An rms residual above max_rms (not one plane) or below min_rms (not the sensor)."""
+    out = []
+    if not (math.isfinite(rms) and rms <= rules.max_rms):
+        out.append(
+            f"{what}rms residual {rms * 1000:.1f} mm above max_rms "
+            f"{rules.max_rms * 1000:.1f} mm (the points are not one plane)"
+        )
+    if math.isfinite(rms) and rms < rules.min_rms:
+        out.append(
+            f"{what}rms residual {rms * 1000:.3f} mm below min_rms "
+            f"{rules.min_rms * 1000:.2f} mm, the sensor's noise floor (ranges this exact are "
+            "not from the sensor)"
+        )
+    return out
+
+
+def check_seam(est, rules: SoundnessRules = SoundnessRules(), dropped=None) -> list:
+    """The problems of a seam.SeamEstimate: its inputs' drops and each plate's rms."""
+    problems = input_problems(dropped, rules)
+    for i, pl in enumerate(est.planes):
+        problems += rms_problems(pl.rms, rules, f"plate {i + 1}: ")
+    if not np.all(np.isfinite(est.covariance)):
+        problems.append("the seam's covariance is not finite")
+    return problems
+
+
 def check_plane(
     est,
     scan_index,
@@ -106,23 +145,8 @@ def check_plane(
             f"only {valid:.0%} of the {beams_aimed} beams aimed at the plate gave a "
             f"range (min_valid_fraction {rules.min_valid_fraction:.0%})"
         )
-    if not (math.isfinite(est.rms_residual) and est.rms_residual <= rules.max_rms):
-        problems.append(
-            f"rms residual {est.rms_residual * 1000:.1f} mm above max_rms "
-            f"{rules.max_rms * 1000:.1f} mm (the points are not one plane)"
-        )
-    if math.isfinite(est.rms_residual) and est.rms_residual < rules.min_rms:
-        problems.append(
-            f"rms residual {est.rms_residual * 1000:.3f} mm below min_rms "
-            f"{rules.min_rms * 1000:.2f} mm, the sensor's noise floor (ranges this exact are "
-            "not from the sensor)"
-        )
-    for what, (n_drop, n_all) in (dropped or {}).items():
-        if n_all > 0 and n_drop / n_all > rules.max_dropped_fraction:
-            problems.append(
-                f"{n_drop} of {n_all} {what} dropped ({n_drop / n_all:.0%}; "
-                f"max_dropped_fraction {rules.max_dropped_fraction:.0%})"
-            )
+    problems += rms_problems(est.rms_residual, rules)
+    problems += input_problems(dropped, rules)
     if not (ratio >= rules.min_eigen_ratio):
         problems.append(
             f"eigenvalue ratio lambda2/lambda1 {ratio:.3g} below min_eigen_ratio "

@@ -26,9 +26,10 @@ from hlrf_common.waits import Interrupted
 from hlrf_geometry.conversions import plane_msg_in_frame, pose_matrix, pose_msg
 from hlrf_geometry.geometry import plane_angle
 from hlrf_interfaces.action import MoveWrist
-from hlrf_interfaces.msg import Plane
+from hlrf_interfaces.msg import Plane, Seam
 from hlrf_interfaces.srv import AlignTool, MoveTool
 
+from .joints import JOINT_TYPES
 from .sim import SimConfig, Simulation
 from .wrist import WristLimitError
 
@@ -83,12 +84,33 @@ _DESCRIPTIONS = {
     "wrist_pose": "B_W T at start: the wrist in base_link, [x, y, z] (m) and roll, pitch, yaw "
     "(rad, Rz·Ry·Rx); published on /wrist_pose and moved by /align_tool and /move_tool",
     "max_move_rotation": "/move_tool refuses a move that turns the wrist by more than this (rad)",
+    "joint": "a weld joint instead of the single plate (none, fillet, corner, lap, butt, "
+    "v_groove, lug); its base plate takes plate_tilt and plate_distance; truth on /sim/seam",
+    "joint_offset": "the seam's distance from the wrist axis, in the base plate (m)",
+    "joint_yaw": "the seam's direction about the wrist axis (rad)",
+    "joint_angle": "opening angle of a fillet / corner / lug, groove angle of a V-groove (rad); "
+    "0 = the type's default (90°, 135°, 90°, 60°)",
+    "joint_height": "web height of a fillet / corner / lug (m); 0 = default (0.1, 0.3, 0.08)",
+    "joint_length": "lug length along the seam (m); 0 = default 0.15",
+    "joint_step": "lap: the upper plate's thickness, the step (m); 0 = default 0.010",
+    "joint_gap": "butt gap / V-groove root gap (m); < 0 = default (0.003, 0.002)",
+    "joint_thickness": "V-groove plate thickness (m); 0 = default 0.012",
+    "joint_backing": "butt: a backing plate this far behind the gap (m); 0 = none (no return)",
 }
 
 
 # Bounds the table checks up front (a refusal then names the parameter and the value, not a
 # numpy error from inside the model).
 _BOUNDS = {
+    "joint": {"choices": JOINT_TYPES},
+    "joint_offset": {"lo": -1.0, "hi": 1.0},
+    "joint_angle": {"lo": 0.0, "hi": math.pi},
+    "joint_height": {"lo": 0.0, "hi": 2.0},
+    "joint_length": {"lo": 0.0, "hi": 2.0},
+    "joint_step": {"lo": 0.0, "hi": 0.5},
+    "joint_gap": {"hi": 0.1},
+    "joint_thickness": {"lo": 0.0, "hi": 0.2},
+    "joint_backing": {"lo": 0.0, "hi": 1.0},
     "seed": {"lo": 0},
     "scan_period": {"lo": 0.0, "lo_open": True},
     "noise_half_width": {"lo": 0.0},
@@ -302,6 +324,11 @@ class SimNode(HlrfNode):
         latched = LATCHED
         self.plane_pub = self.create_publisher(Plane, "sim/plane", latched)
         self.plane_base_pub = self.create_publisher(Plane, "sim/plane_base", latched)
+        self.seam_pub = (
+            self.create_publisher(Seam, "sim/seam", latched)
+            if self.config.joint != "none"
+            else None
+        )
         self.pose_pub = self.create_publisher(PoseStamped, "wrist_pose", 10)
         self.create_timer(1.0 / float(self.p.plane_rate), self._publish_plane)
         self.create_timer(1.0 / float(self.p.pose_rate), self._publish_pose)
@@ -409,8 +436,43 @@ class SimNode(HlrfNode):
         msg.method = "truth"
         return msg
 
+    def _seam_msg(self) -> Seam:
+        """The true seam (joints.SeamTruth) in the wrist frame: its line, its dimensions and the
+        two plates meeting there; start/end bound a lug's seam (equal to the point for a
+        through joint)."""
+        world = self.sim.plate
+        t = world.seam
+        msg = Seam()
+        msg.header.frame_id = self.wrist_frame
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.joint_type = t.joint
+        msg.confidence = 1.0
+        msg.point.x, msg.point.y, msg.point.z = (float(v) for v in t.point)
+        msg.direction.x, msg.direction.y, msg.direction.z = (float(v) for v in t.direction)
+        half = t.length / 2.0 if math.isfinite(t.length) else 0.0
+        for end, sgn in ((msg.start, -1.0), (msg.end, 1.0)):
+            end.x, end.y, end.z = (float(v) for v in t.point + sgn * half * t.direction)
+        msg.opening_angle, msg.gap, msg.step = (
+            float(t.opening_angle),
+            float(t.gap),
+            float(t.step),
+        )
+        for n in t.normals:
+            pl = Plane()
+            pl.header = msg.header
+            pl.normal.x, pl.normal.y, pl.normal.z = (float(v) for v in n)
+            pl.offset = float(np.asarray(n) @ t.point)
+            pl.point.x, pl.point.y, pl.point.z = (float(v) for v in t.point)
+            pl.plane_angle = float(plane_angle(n))
+            pl.method = "truth"
+            msg.planes.append(pl)
+        msg.message = "truth"
+        return msg
+
     def _publish_plane(self):
         try:
+            if self.seam_pub is not None:
+                self.seam_pub.publish(self._seam_msg())
             msg = self._plane_msg()
             self.plane_pub.publish(msg)
             self.plane_base_pub.publish(

@@ -1,0 +1,199 @@
+"""DetectSeam through the graph (sim_node with a joint world, plane_detector): every joint type
+the detector knows returns its seam and torch pose, checked as whole lines against the sim's
+/sim/seam; and a sweep without one joint ends with a reason, never a seam reported as success.
+
+Bounds: the direction and position errors of a seam are Rayleigh-like (two components each),
+so a bound of 4.2x the measured mean is exceeded once in a million runs (graph_helpers.bound).
+The means are over 100 seeds of the same sweeps offline (``make bench BENCH=seams``, ours);
+the graph's sweep is assembled from 50 Hz joint states (its interpolation error is far below
+these).
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from graph_helpers import R, bound, start_graph
+
+pytestmark = pytest.mark.graph
+
+WRIST = {"wrist_max_velocity": 4.0, "wrist_max_acceleration": 20.0, "wrist_settle_time": 0.02}
+
+# The cells of the seam benchmark (bench/bench_seams.py CASES): the wrist axis along the
+# joint's bisector for a fillet, corner and lug; over the plate for a lap and a butt joint.
+CASES = {
+    "fillet": {"joint": "fillet", "plate_tilt": R(-45), "joint_yaw": R(-90), "joint_offset": 0.1},
+    "corner": {"joint": "corner", "plate_tilt": R(-22.5), "joint_yaw": R(-90), "joint_offset": 0.0},
+    "lap": {"joint": "lap", "joint_offset": 0.05},
+    "butt": {"joint": "butt", "joint_offset": 0.05},
+    "lug": {"joint": "lug", "plate_tilt": R(-45), "joint_yaw": R(-90), "joint_offset": 0.1},
+}
+# Mean errors over 100 seeds (make bench BENCH=seams, 2026-12-24): direction (deg), position
+# across the line (mm).
+MEAN_ERR = {
+    "fillet": (0.040, 0.13),
+    "corner": (0.052, 0.28),
+    "lap": (0.17, 0.45),
+    "butt": (0.032, 0.08),
+    "lug": (0.19, 0.72),
+}
+
+
+def _vec(v):
+    return np.array([v.x, v.y, v.z])
+
+
+def true_seam(ros, timeout=10.0):
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from hlrf_interfaces.msg import Seam
+
+    got = []
+    qos = QoSProfile(
+        depth=1,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        reliability=ReliabilityPolicy.RELIABLE,
+    )
+    sub = ros.node.create_subscription(Seam, "sim/seam", got.append, qos)
+    ros.wait_for(lambda: got, timeout, "/sim/seam")
+    ros.node.destroy_subscription(sub)
+    return got[-1]
+
+
+def wrist_pose(ros, timeout=10.0):
+    from geometry_msgs.msg import PoseStamped
+
+    from hlrf_geometry.conversions import pose_matrix
+
+    got = []
+    sub = ros.node.create_subscription(PoseStamped, "wrist_pose", got.append, 10)
+    ros.wait_for(lambda: got, timeout, "/wrist_pose")
+    ros.node.destroy_subscription(sub)
+    return pose_matrix(got[-1].pose)
+
+
+def detect_seam(ros, timeout=90.0, **fields):
+    from rclpy.action import ActionClient
+
+    from hlrf_interfaces.action import DetectSeam
+
+    client = ActionClient(ros.node, DetectSeam, "detect_seam")
+    assert client.wait_for_server(timeout_sec=20.0), "/detect_seam not available"
+    g = DetectSeam.Goal()
+    g.mode, g.velocity, g.travel_angle = "continuous", 2.0, math.nan
+    for k, v in fields.items():
+        setattr(g, k, v)
+    h = ros.send_goal(client, g)
+    assert h.accepted, "the goal was rejected"
+    return ros.result(h, timeout)
+
+
+def line_errors(seam, truth):
+    """(direction error in deg, distance of the seam's point from the true line in mm)."""
+    d, dt = _vec(seam.direction), _vec(truth.direction)
+    ang = math.degrees(math.acos(min(1.0, abs(float(d @ dt)))))
+    rel = _vec(seam.point) - _vec(truth.point)
+    return ang, float(np.linalg.norm(rel - (rel @ dt) * dt)) * 1000.0
+
+
+@pytest.mark.parametrize("joint", list(CASES))
+def test_detect_seam_returns_the_whole_seam_line_and_the_torch_pose(procs, ros, joint):
+    from action_msgs.msg import GoalStatus
+
+    start_graph(procs, ros, sim_params={**WRIST, **CASES[joint], "seed": 11})
+    truth = true_seam(ros)
+    assert truth.joint_type == joint
+    res = detect_seam(ros)
+    r = res.result
+    assert res.status == GoalStatus.STATUS_SUCCEEDED, r.message
+    s = r.seam
+    assert s.joint_type == joint, r.message
+    assert s.header.frame_id == "wrist_link"
+    assert 0.5 < s.confidence <= 1.0
+    # The whole line: its direction and where it lies, against the truth.
+    ang, dist = line_errors(s, truth)
+    mean_ang, mean_dist = MEAN_ERR[joint]
+    assert ang < bound(mean_ang), (ang, r.message)
+    assert dist < bound(mean_dist), (dist, r.message)
+    d = _vec(s.direction)
+    assert abs(np.linalg.norm(d) - 1.0) < 1e-9
+    # The extent lies on the line and the point in its middle.
+    a, b = _vec(s.start), _vec(s.end)
+    for e in (a, b):
+        rel = e - _vec(s.point)
+        assert np.linalg.norm(rel - (rel @ d) * d) < 1e-9
+    np.testing.assert_allclose(0.5 * (a + b), _vec(s.point), atol=1e-9)
+    assert np.linalg.norm(b - a) > (0.1 if joint == "lug" else 0.3)
+    # The reported uncertainty is the size of the error (within the bound's factor).
+    cov = np.asarray(s.covariance).reshape(6, 6)
+    assert np.allclose(cov, cov.T) and np.all(np.linalg.eigvalsh(cov) > -1e-15)
+    assert 0.2 * mean_ang < math.degrees(s.direction_sd) < 5.0 * mean_ang
+    # Each joint's own dimension.
+    if joint in ("fillet", "lug"):
+        assert abs(math.degrees(s.opening_angle) - 90.0) < 1.5
+    elif joint == "corner":
+        assert abs(math.degrees(s.opening_angle) - 135.0) < 1.5
+    elif joint == "lap":
+        assert abs(s.step - truth.step) < 0.001, r.message
+    else:
+        assert abs(s.gap - truth.gap) < 0.001, r.message
+    assert len(s.planes) == 2
+    # The torch: at the seam (a lap's in the corner under the upper plate's edge), its axis
+    # at the plates (the bisector of the true normals for a fillet, corner and lug), its x
+    # along the travel, tilted by the travel angle (10°) toward it.
+    from hlrf_geometry.conversions import pose_matrix
+
+    t = pose_matrix(s.torch)
+    z, x = t[:3, 2], t[:3, 0]
+    travel = math.radians(10.0)
+    if joint in ("fillet", "corner", "lug"):
+        n1, n2 = (_vec(p.normal) for p in truth.planes)
+        into = -(n1 + n2) / np.linalg.norm(n1 + n2)
+        work = math.degrees(math.acos(float(np.clip(z @ into, -1, 1))))
+        assert abs(work - 10.0) < 1.0, work  # only the travel tilt away from the bisector
+    z_untilted = math.cos(travel) * z - math.sin(travel) * x
+    assert abs(float(z_untilted @ d)) < 0.02  # the work axis is across the seam
+    assert abs(abs(float(x @ d)) - math.cos(travel)) < 0.02
+    rel = t[:3, 3] - _vec(truth.point)
+    off = np.linalg.norm(rel - (rel @ _vec(truth.direction)) * _vec(truth.direction))
+    assert off < (truth.step + 0.002 if joint == "lap" else 0.002), off
+    # In base_link, with the wrist pose the sim published: the same seam.
+    assert r.seam_base.header.frame_id == "base_link"
+    bw = wrist_pose(ros)
+    pb = _vec(r.seam_base.point)
+    np.testing.assert_allclose(bw[:3, :3] @ _vec(s.point) + bw[:3, 3], pb, atol=1e-6)
+    np.testing.assert_allclose(bw[:3, :3] @ d, _vec(r.seam_base.direction), atol=1e-9)
+
+
+def test_a_sweep_without_one_joint_ends_with_the_reason(procs, ros):
+    """One plate only, and a joint that is not the one asked for: no seam reported as
+    success; bad goal fields are refused by name."""
+    from action_msgs.msg import GoalStatus
+
+    start_graph(procs, ros, sim_params={**WRIST, "plate_tilt": R(10), "seed": 3})
+    res = detect_seam(ros)
+    assert res.status == GoalStatus.STATUS_ABORTED
+    assert res.result.error == "no_seam", res.result.message
+    assert "one plate only" in res.result.message
+    assert not res.result.success and res.result.seam.joint_type == ""
+    for field, value, word in (
+        ("expected_joint", "weld", "expected_joint"),
+        ("travel_angle", 2.0, "travel_angle"),
+        ("velocity", 99.0, "velocity"),
+    ):
+        res = detect_seam(ros, **{field: value})
+        assert res.result.error == "bad_goal", res.result.message
+        assert word in res.result.message
+
+
+def test_a_joint_other_than_the_one_asked_for_is_refused(procs, ros):
+    from action_msgs.msg import GoalStatus
+
+    start_graph(procs, ros, sim_params={**WRIST, **CASES["butt"], "seed": 5})
+    res = detect_seam(ros, expected_joint="lap")
+    assert res.status == GoalStatus.STATUS_ABORTED
+    assert res.result.error == "mismatch", res.result.message
+    assert "asked for a lap joint, the sweep shows a butt" in res.result.message
+    res = detect_seam(ros, expected_joint="butt")
+    assert res.status == GoalStatus.STATUS_SUCCEEDED, res.result.message
