@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from hlrf_geometry.geometry import CollinearPointsError
+from hlrf_geometry.geometry import CollinearPointsError, GeometryError
 
 from .fit_common import (
     DEFAULT_SIGMA,
@@ -166,6 +166,7 @@ def msac_fit(
     seed=None,
     rng: np.random.Generator | None = None,
     viewpoint=None,
+    mixed: bool = False,
 ):
     """MSAC: planes through 3 random points, drawn and scored ``batch`` at a time; each scored by
     the truncated quadratic sum(min(r^2, t^2)) on a fixed, evenly strided subset of about
@@ -182,6 +183,10 @@ def msac_fit(
     of all points and 1.5 times (3 sigma) matched it, but then a second surface 14-22 mm behind
     the plate (2.4-3.8 sigma) is let in and tilts the plane by 0.4-0.6° (test_estimators: the
     near-surface case); a cell's jigs and the other plate of a joint are such surfaces.
+
+    ``mixed``: the points are not one plane with outliers but several surfaces (the seam
+    detector's sequential search): the PCA plane of all points may then be degenerate, and is
+    skipped as a hypothesis instead of refusing the input.
 
     ``refit``: "pca" (orthogonal least squares), "range_ml" (then the range-space ML plane on
     the PCA-stable inlier set: Gauss-Newton from its PCA plane, one step per round while the set
@@ -208,7 +213,12 @@ def msac_fit(
         x6 = view_beams(p, viewpoint)
     # PCA on all points: the typed errors for coincident or collinear input, and a free first
     # hypothesis (the right one when there are no outliers).
-    first = pca_fit(p)
+    try:
+        first = pca_fit(p)
+    except GeometryError:
+        if not mixed or p.shape[0] < SAMPLE_SIZE:
+            raise
+        first = None
     thr = 2.0 * sigma if threshold is None else float(threshold)
     t2 = thr * thr
     g = None  # made on the first draw: a clean sweep needs none (seeding costs ~30 us)
@@ -234,9 +244,12 @@ def msac_fit(
             return max_iterations
         return min(max_iterations, int(math.ceil(log1p / math.log(1.0 - good))))
 
-    r, sc = score(first.normal[None, :], np.array([first.offset]))
-    best_score, best_n, best_d = float(sc[0]), first.normal, float(first.offset)
-    need = needed(float(np.count_nonzero(r[0] < t2)) / sub.shape[0])
+    if first is not None:
+        r, sc = score(first.normal[None, :], np.array([first.offset]))
+        best_score, best_n, best_d = float(sc[0]), first.normal, float(first.offset)
+        need = needed(float(np.count_nonzero(r[0] < t2)) / sub.shape[0])
+    else:
+        best_score, best_n, best_d, need = math.inf, None, 0.0, max_iterations
     drawn = 0
     while drawn < need:
         if g is None:
@@ -261,7 +274,9 @@ def msac_fit(
     # with a shrinking threshold).
     res = np.abs(p @ best_n - best_d)
     inl = res < lo_scale * thr
-    if best_n is first.normal and inl.all():
+    if best_n is None:
+        raise GeometryError("msac: no plane through any 3 of the points")
+    if first is not None and best_n is first.normal and inl.all():
         # PCA on all points already is the least-squares fit of an all-inlier set.
         est, prev = first, res
     else:

@@ -48,6 +48,8 @@ from .ransac import msac_fit
 
 JOINTS = ("fillet", "corner", "lap", "butt", "lug")
 EXPECTED = ("auto",) + JOINTS
+# A lap's plates each fit their points to the sensor's noise: rms at most this many sigma.
+LAP_MAX_RMS = 1.5
 
 
 class SeamError(Exception):
@@ -174,9 +176,11 @@ class SeamEstimate:
             n = r @ pl.normal
             e1, e2 = tangent_basis(n)
             # (a, b) in the new basis: the rotated old basis read in the new one; the offset
-            # moves by n' . t.
+            # c' = c + n' . t moves with the normal too: dc' = dc + (a R e1 + b R e2) . t.
+            old = r @ np.stack([pl.e1, pl.e2], axis=1)
             m = np.zeros((3, 3))
-            m[:2, :2] = np.stack([e1, e2], axis=1).T @ (r @ np.stack([pl.e1, pl.e2], axis=1))
+            m[:2, :2] = np.stack([e1, e2], axis=1).T @ old
+            m[2, :2] = tr @ old
             m[2, 2] = 1.0
             planes.append(
                 PlanePatch(n, pl.offset + float(n @ tr), m @ pl.cov @ m.T, e1, e2, pl.mask, pl.rms)
@@ -274,7 +278,9 @@ def _find_planes(sweep: Sweep, cfg: SeamConfig, notes: list):
         if np.count_nonzero(rest) < cfg.min_plane_points:
             break
         try:
-            est = msac_fit(_subset(sweep, rest), sigma=cfg.sigma, threshold=band, rng=rng)
+            est = msac_fit(
+                _subset(sweep, rest), sigma=cfg.sigma, threshold=band, rng=rng, mixed=True
+            )
         except GeometryError:
             break
         on = rest & (np.abs(p @ est.normal - est.offset) < band)
@@ -428,38 +434,49 @@ def _orient(d: np.ndarray) -> np.ndarray:
     return d if d[k] >= 0 else -d
 
 
-def _line_jacobian(planes, ref, h: float = 1e-7):
-    """d(point, direction)/d(a1, b1, c1, a2, b2, c2) of the intersection line, by central
-    differences in each plane's tangent parameters."""
-    (p1, p2) = planes
-
-    def line(x):
-        out = []
-        for pl, (a, b, dc) in ((p1, x[:3]), (p2, x[3:])):
-            m = pl.normal + a * pl.e1 + b * pl.e2
-            s = np.linalg.norm(m)
-            out.append((m / s, (pl.offset + dc) / s))
-        pt, d = intersection_line(out[0][0], out[0][1], out[1][0], out[1][1], ref)
-        return np.r_[pt, d]
-
-    base = line(np.zeros(6))
+def _line_jacobian(planes, ref):
+    """d(point, direction)/d(a1, b1, c1, a2, b2, c2) of the intersection line, to first order
+    in each plane's tangent parameters (n -> n + a e1 + b e2, c -> c + dc): the direction
+    d = n1 x n2 / |n1 x n2| moves by (I - d d^T) d(n1 x n2) / |n1 x n2|, and the point x of
+    [n1; n2; d] x = [c1; c2; d . ref] by A^-1 (db - dA x)."""
+    p1, p2 = planes
+    n1, n2 = p1.normal, p2.normal
+    cr = np.cross(n1, n2)
+    s = float(np.linalg.norm(cr))
+    d = cr / s
+    a = np.stack([n1, n2, d])
+    ainv = np.linalg.inv(a)
+    x = ainv @ np.array([p1.offset, p2.offset, float(d @ ref)])
+    proj = (np.eye(3) - np.outer(d, d)) / s
+    zero = np.zeros(3)
+    cols = (
+        (p1.e1, zero, 0.0, 0.0),
+        (p1.e2, zero, 0.0, 0.0),
+        (zero, zero, 1.0, 0.0),
+        (zero, p2.e1, 0.0, 0.0),
+        (zero, p2.e2, 0.0, 0.0),
+        (zero, zero, 0.0, 1.0),
+    )
     jac = np.empty((6, 6))
-    for i in range(6):
-        dx = np.zeros(6)
-        dx[i] = h
-        hi, lo = line(dx), line(-dx)
-        if hi[3:] @ base[3:] < 0:
-            hi[3:] *= -1
-        if lo[3:] @ base[3:] < 0:
-            lo[3:] *= -1
-        jac[:, i] = (hi - lo) / (2 * h)
+    for k, (dn1, dn2, dc1, dc2) in enumerate(cols):
+        dd = proj @ (np.cross(dn1, n2) + np.cross(n1, dn2))
+        rhs = np.array([dc1 - dn1 @ x, dc2 - dn2 @ x, dd @ ref - dd @ x])
+        jac[:3, k] = ainv @ rhs
+        jac[3:, k] = dd
     return jac
 
 
-def line_covariance(planes, ref) -> np.ndarray:
+def line_covariance(planes, ref, direction=None) -> np.ndarray:
     """6x6 covariance of (point nearest ``ref``, direction) of two planes' intersection, from
-    the planes' (a, b, c) covariances (independent: the planes share no beam)."""
+    the planes' (a, b, c) covariances (independent: the planes share no beam). The direction
+    is n1 x n2 normalised, or ``direction`` (the same line, either sign: the point-direction
+    blocks follow the sign)."""
     jac = _line_jacobian(planes, ref)
+    if (
+        direction is not None
+        and float(np.cross(planes[0].normal, planes[1].normal) @ direction) < 0
+    ):
+        jac[3:] *= -1.0
     c = np.zeros((6, 6))
     c[:3, :3] = planes[0].cov
     c[3:, 3:] = planes[1].cov
@@ -484,6 +501,11 @@ def seam_crlb(sweep: Sweep, labels, planes_true, sigma: float, ref) -> np.ndarra
     return line_covariance(pats, ref)
 
 
+def _off_line(rel, t):
+    """Distance from a line of points at ``rel`` from a point of it, ``t`` along it."""
+    return np.sqrt(np.maximum(np.einsum("ij,ij->i", rel, rel) - t * t, 0.0))
+
+
 def _extent(points_list, point, d, band):
     """The stretch of the line (point + t d) both plates were seen along: per plate, the range
     of t of its points within ``band`` of the line (2nd to 98th percentile); their overlap."""
@@ -491,7 +513,7 @@ def _extent(points_list, point, d, band):
     for q in points_list:
         rel = q - point
         t = rel @ d
-        dist = np.linalg.norm(rel - t[:, None] * d, axis=1)
+        dist = _off_line(rel, t)
         t = t[dist < band]
         if len(t) < 5:
             return None
@@ -537,12 +559,12 @@ def _first_visible(o, u, p, only1, only2, planes, margin):
     for (n, c), only in (((n1, c1), only1), ((n2, c2), only2)):
         rel = p[only] - pt
         t = rel @ d
-        dist = np.linalg.norm(rel - t[:, None] * d, axis=1)
+        dist = _off_line(rel, t)
         with np.errstate(divide="ignore", invalid="ignore"):
             r = (c - o @ n) / (u @ n)
         q = o + np.where(np.isfinite(r), r, 0.0)[:, None] * u - pt
         tq = q @ d
-        dq = np.linalg.norm(q - tq[:, None] * d, axis=1)
+        dq = _off_line(q, tq)
         if len(t) < 5:
             hits.append(np.full(len(o), np.inf))
             continue
@@ -558,7 +580,7 @@ def _two_planes(sweep, x6, found, cfg, notes, t0):
     (n1, c1, _), (n2, c2, _) = found[:2]
     pats = None
     o, u = sweep.origins, sweep.directions
-    for _ in range(2):
+    for rnd in range(2):
         d1 = np.abs(p @ n1 - c1)
         d2 = np.abs(p @ n2 - c2)
         both = (d1 < band) & (d2 < band)
@@ -581,7 +603,8 @@ def _two_planes(sweep, x6, found, cfg, notes, t0):
                 f"{cfg.min_plane_points})",
                 "no_seam",
             )
-        pats = [_refit(x6, m1, n1, c1), _refit(x6, m2, n2, c2)]
+        it = 3 if rnd == 0 else 1  # the second round starts at the plane it refines
+        pats = [_refit(x6, m1, n1, c1, it), _refit(x6, m2, n2, c2, it)]
         (n1, c1), (n2, c2) = (pats[0].normal, pats[0].offset), (pats[1].normal, pats[1].offset)
     # Order: the base plate (more points) first.
     if pats[1].num_points > pats[0].num_points:
@@ -605,7 +628,7 @@ def _two_planes(sweep, x6, found, cfg, notes, t0):
         pt + (ext[0] - 0.5 * (ext[0] + ext[1])) * d,
         pt + (ext[1] - 0.5 * (ext[0] + ext[1])) * d,
     )
-    cov = line_covariance(pats, pt)
+    cov = line_covariance(pats, pt, d)
     # Concave (the other plate in front of each: a trough the torch reaches into) or convex.
     front_b = float(np.median(p[b.mask] @ a.normal - a.offset))
     front_a = float(np.median(p[a.mask] @ b.normal - b.offset))
@@ -631,7 +654,7 @@ def _two_planes(sweep, x6, found, cfg, notes, t0):
     w_lo, w_hi = np.percentile(tw, [1.0, 99.0])
     qb = p[base.mask] - pt
     tb = qb @ d
-    near = np.linalg.norm(qb - tb[:, None] * d, axis=1) < cfg.extent_band
+    near = _off_line(qb, tb) < cfg.extent_band
     beyond_lo = int(np.count_nonzero(near & (tb < w_lo - cfg.lug_margin)))
     beyond_hi = int(np.count_nonzero(near & (tb > w_hi + cfg.lug_margin)))
     length = w_hi - w_lo
@@ -647,7 +670,7 @@ def _two_planes(sweep, x6, found, cfg, notes, t0):
         mid_t = 0.5 * (w_lo + w_hi)
         pt, d2 = intersection_line(a.normal, a.offset, b.normal, b.offset, pt + mid_t * d)
         d = _orient(d2)
-        cov = line_covariance(pats, pt)
+        cov = line_covariance(pats, pt, d)
     bis = a.normal + b.normal
     axis = -bis if concave else bis
     torch = _torch(pt, axis, d, cfg.travel_angle)
@@ -744,6 +767,10 @@ def _lap(sweep, x6, n0, c0, family, cfg, notes, rng, t0):
             return None
         c2d, d2d, inl = fit
     a, b = pats
+    # Each side must be one plate: its rms the sensor's noise (a side holding a plate and part
+    # of a surface standing on it is not a lap's plate).
+    if max(a.rms, b.rms) > LAP_MAX_RMS * cfg.sigma:
+        return None
     angle = math.acos(max(-1.0, min(1.0, float(a.normal @ b.normal))))
     pt0, d = _lift(c2d, d2d, origin, e1, e2)
     sa = float(pt0 @ a.normal - a.offset)
