@@ -43,6 +43,13 @@ TOPICS = [
     "/move_wrist/_action/status",
 ]
 ALIGN_TOPICS = TOPICS + ["/align_plane/_action/feedback"]
+SEAM_TOPICS = TOPICS + [
+    "/sim/seam",
+    "/seam",
+    "/seam_base",
+    "/seam_markers",
+    "/detect_seam/_action/feedback",
+]
 R = math.radians
 SEED = 7
 
@@ -63,6 +70,19 @@ BAGS_SPEC = {
         20.0,
         "align",
         "Fig. 4 loop through alignment_server: θp = 20°, Em = 3°, θref = 5°, Δθw = 30°",
+    ),
+    "seam_fillet": (
+        "sim",
+        "fillet",
+        "seam",
+        "DetectSeam, continuous 0→300° at 2 rad/s: a 90° T-joint (fillet), the wrist axis on "
+        "its bisector (hlrf_sim.joints.SEAM_CELLS)",
+    ),
+    "seam_lap": (
+        "sim",
+        "lap",
+        "seam",
+        "DetectSeam, continuous 0→300° at 2 rad/s: a 10 mm lap joint",
     ),
     "serial_sim_tilt10": (
         "serial-sim",
@@ -131,20 +151,28 @@ def goal_result(cell, action_type, name, goal, timeout):
     return result
 
 
-def _sim_args(tilt_deg: float) -> tuple:
-    return ("-p", f"plate_tilt:={R(tilt_deg)!r}", "-p", f"seed:={SEED}")
+def _sim_args(tilt) -> tuple:
+    """sim_node's plate: a tilt in degrees, or the name of a seam cell (SEAM_CELLS)."""
+    if isinstance(tilt, str):
+        from hlrf_sim.joints import SEAM_CELLS
+
+        args = ()
+        for k, v in SEAM_CELLS[tilt].items():
+            args += ("-p", f"{k}:={v!r}" if not isinstance(v, str) else f"{k}:={v}")
+        return args + ("-p", f"seed:={SEED}")
+    return ("-p", f"plate_tilt:={R(tilt)!r}", "-p", f"seed:={SEED}")
 
 
 def make_bag(client, name: str, log) -> None:
     from hlrf_bringup.graph import Graph, NodeSpec, default_params, start_serial_sim
-    from hlrf_interfaces.action import AlignPlane, DetectPlane
+    from hlrf_interfaces.action import AlignPlane, DetectPlane, DetectSeam
 
     graph_name, tilt, kind, _desc = BAGS_SPEC[name]
     out = BAGS / name
     if out.exists():
         shutil.rmtree(out)
     graph = Graph(params_file=default_params(graph_name), log=log, output=log)
-    topics = ALIGN_TOPICS if kind == "align" else TOPICS
+    topics = {"align": ALIGN_TOPICS, "seam": SEAM_TOPICS}.get(kind, TOPICS)
     rec = None
     try:
         if graph_name == "serial-sim":
@@ -176,6 +204,11 @@ def make_bag(client, name: str, log) -> None:
             goal.reference_angle, goal.max_iterations = R(5.0), 5
             goal.method, goal.wrist_step = "pca", R(30.0)
             res = goal_result(client, AlignPlane, "align_plane", goal, 300.0)
+            ok, msg = res.success, res.message
+        elif kind == "seam":
+            goal = DetectSeam.Goal()
+            goal.mode, goal.velocity, goal.travel_angle = "continuous", 2.0, math.nan
+            res = goal_result(client, DetectSeam, "detect_seam", goal, 300.0)
             ok, msg = res.success, res.message
         else:
             goal = DetectPlane.Goal()
@@ -214,9 +247,13 @@ def start_serial_sim_with(graph, device_file, sim_args, start_serial_sim):
     return start_serial_sim(graph, device_file)
 
 
+def detect_args(name: str) -> list[str]:
+    return ["--seam"] if BAGS_SPEC[name][2] == "seam" else ["--method", "pca", "msac"]
+
+
 def detect_lines(name: str) -> list[str]:
     r = subprocess.run(
-        [str(HLRF_BAG), "detect", str(BAGS / name), "--method", "pca", "msac"],
+        [str(HLRF_BAG), "detect", str(BAGS / name), *detect_args(name)],
         capture_output=True,
         text=True,
     )
@@ -241,7 +278,7 @@ def update_readme() -> None:
     for name in BAGS_SPEC:
         if not (BAGS / name).exists():
             continue
-        parts.append(f"`hlrf_bag detect bags/{name} --method pca msac`:")
+        parts.append(f"`hlrf_bag detect bags/{name} {' '.join(detect_args(name))}`:")
         parts.append("")
         parts.append("```")
         parts.extend(detect_lines(name))
@@ -250,7 +287,9 @@ def update_readme() -> None:
         live = recorded_planes(name)
         if live:
             parts.append(
-                "What plane_detector published on /plane while recording: " + "; ".join(live) + "."
+                "What plane_detector published on /plane or /seam while recording: "
+                + "; ".join(live)
+                + "."
             )
             parts.append("")
     (BAGS / "README.md").write_text("\n".join(parts))
@@ -262,6 +301,9 @@ def recorded_planes(name: str) -> list[str]:
     bag = Bag(BAGS / name)
     out = []
     for m in bag.messages:
+        if m.topic == "/seam":
+            sm = bag.decode(m)
+            out.append(sm.message)
         if m.topic == "/plane":
             p = bag.decode(m)
             out.append(

@@ -10,24 +10,13 @@ import pytest
 
 from hlrf_geometry.geometry import GeometryError, Sweep, rot_z
 from hlrf_perception.seam import SeamConfig, SeamError, detect_seam, seam_crlb
-from hlrf_sim.joints import JOINT_TYPES, JointWorld, SeamTruth, make_joint
+from hlrf_sim.joints import JOINT_TYPES, SEAM_CELLS, JointWorld, SeamTruth, make_joint
 from hlrf_sim.seam_sweeps import continuous_joint_sweep
 from hlrf_sim.sim import SimConfig
 from hlrf_sim.world import Plate
 
 R = math.radians
-CASES = {
-    "fillet": {"joint": "fillet", "plate_tilt": R(-45), "joint_yaw": R(-90), "joint_offset": 0.1},
-    "corner": {
-        "joint": "corner",
-        "plate_tilt": R(-22.5),
-        "joint_yaw": R(-90),
-        "joint_offset": 0.0,
-    },
-    "lap": {"joint": "lap", "joint_offset": 0.05},
-    "butt": {"joint": "butt", "joint_offset": 0.05},
-    "lug": {"joint": "lug", "plate_tilt": R(-45), "joint_yaw": R(-90), "joint_offset": 0.1},
-}
+CASES = SEAM_CELLS
 SIGMA = 0.010 / math.sqrt(3.0)
 
 
@@ -347,7 +336,7 @@ def test_the_line_jacobian_is_the_derivative_of_the_intersection():
         ]
         jac = _line_jacobian(pats, ref)
 
-        def line(x):
+        def line(x, pats=pats, ref=ref):
             out = []
             for pl, (a, b, dc) in zip(pats, (x[:3], x[3:]), strict=True):
                 m = pl.normal + a * pl.e1 + b * pl.e2

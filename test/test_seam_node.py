@@ -15,20 +15,14 @@ import numpy as np
 import pytest
 
 from graph_helpers import R, bound, start_graph
+from hlrf_sim.joints import SEAM_CELLS
 
 pytestmark = pytest.mark.graph
 
 WRIST = {"wrist_max_velocity": 4.0, "wrist_max_acceleration": 20.0, "wrist_settle_time": 0.02}
 
-# The cells of the seam benchmark (bench/bench_seams.py CASES): the wrist axis along the
-# joint's bisector for a fillet, corner and lug; over the plate for a lap and a butt joint.
-CASES = {
-    "fillet": {"joint": "fillet", "plate_tilt": R(-45), "joint_yaw": R(-90), "joint_offset": 0.1},
-    "corner": {"joint": "corner", "plate_tilt": R(-22.5), "joint_yaw": R(-90), "joint_offset": 0.0},
-    "lap": {"joint": "lap", "joint_offset": 0.05},
-    "butt": {"joint": "butt", "joint_offset": 0.05},
-    "lug": {"joint": "lug", "plate_tilt": R(-45), "joint_yaw": R(-90), "joint_offset": 0.1},
-}
+# The cells of the seam benchmark (hlrf_sim.joints.SEAM_CELLS).
+CASES = SEAM_CELLS
 # Mean errors over 100 seeds (make bench BENCH=seams, 2026-12-24): direction (deg), position
 # across the line (mm).
 MEAN_ERR = {

@@ -183,6 +183,17 @@ def _parser() -> _Parser:
         help="a recording of the cell under NS: its topics /NS/scan, /NS/joint_states, "
         "/NS/sim/plane and its frames NS/... (frame_prefix), unless given",
     )
+    d.add_argument(
+        "--seam",
+        action="store_true",
+        help="find each sweep's weld seam (DetectSeam's detector) instead of fitting a plane",
+    )
+    d.add_argument(
+        "--expected",
+        default="auto",
+        choices=("auto", "fillet", "corner", "lap", "butt", "lug"),
+        help="--seam: the joint expected (another one is reported as no seam)",
+    )
     d.add_argument("--scan-topic", default="/scan")
     d.add_argument("--joint-topic", default="/joint_states")
     d.add_argument("--truth-topic", default="/sim/plane")
@@ -285,7 +296,9 @@ def cmd_detect(args) -> int:
         NoJointStates,
         check_topics,
         detect,
+        detect_seams,
         detector_config,
+        format_seam_table,
         format_table,
         json_lines,
     )
@@ -300,6 +313,7 @@ def cmd_detect(args) -> int:
         scan_topic=topic(args.scan_topic, "/scan"),
         joint_topic=topic(args.joint_topic, "/joint_states"),
         truth_topic=topic(args.truth_topic, "/sim/plane"),
+        seam_truth_topic=in_namespace("/sim/seam", ns),
         move_status_topic=in_namespace("/move_wrist/_action/status", ns),
     )
     cfg = detector_config(args.params, frame_prefix=f"{ns}/" if ns else "")
@@ -311,7 +325,10 @@ def cmd_detect(args) -> int:
         _err(problem[1])
         return problem[0]
     try:
-        rows, inputs = detect(bag, args.method, cfg, args.mode, opts)
+        if args.seam:
+            rows, inputs = detect_seams(bag, cfg, args.mode, opts, args.expected)
+        else:
+            rows, inputs = detect(bag, args.method, cfg, args.mode, opts)
     except NoJointStates as e:
         _err(str(e))
         return 1
@@ -322,7 +339,8 @@ def cmd_detect(args) -> int:
             "note: messages dropped by plane_detector's checks: "
             + ", ".join(f"{k} {n}" for k, n in sorted(inputs.dropped.items()))
         )
-    lines = json_lines(rows) if args.json else format_table(rows, bag.start_ns)
+    table = format_seam_table if args.seam else format_table
+    lines = json_lines(rows) if args.json else table(rows, bag.start_ns)
     if not rows:
         _err(f"{bag.path}: no sweep found in its {len(inputs.joints)} joint states")
         return 1

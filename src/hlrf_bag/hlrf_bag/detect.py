@@ -43,6 +43,7 @@ class DetectOptions:
     scan_topic: str = "/scan"
     joint_topic: str = "/joint_states"
     truth_topic: str = "/sim/plane"
+    seam_truth_topic: str = "/sim/seam"
     move_status_topic: str = "/move_wrist/_action/status"
     max_stop: float = 5.0  # s: a rest longer than this ends a chain
     min_span: float = math.radians(5.0)  # rad: shorter chains are not sweeps
@@ -144,6 +145,7 @@ class Inputs:
     dropped: dict  # "scan: reason" -> count
     notes: list = field(default_factory=list)  # sweeps found but not rebuilt, and why
     move_done: list = field(default_factory=list)  # ns: receive times of MoveWrist successes
+    seam_truth: list = field(default_factory=list)  # (log_ns, Seam object)
 
 
 def load_inputs(bag: Bag, cfg: DetectorConfig, opts: DetectOptions = DetectOptions()) -> Inputs:
@@ -152,7 +154,14 @@ def load_inputs(bag: Bag, cfg: DetectorConfig, opts: DetectOptions = DetectOptio
     joints, scans, truth, dropped, done = [], [], [], {}, []
     succeeded = set()
     gate = InputGate(cfg.laser_frame, cfg.joint_name, cfg.window, cfg.joint_limits)
-    topics = {opts.scan_topic, opts.joint_topic, opts.truth_topic, opts.move_status_topic}
+    topics = {
+        opts.scan_topic,
+        opts.joint_topic,
+        opts.truth_topic,
+        opts.move_status_topic,
+        opts.seam_truth_topic,
+    }
+    seam_truth = []
 
     def count(key):
         dropped[key] = dropped.get(key, 0) + 1
@@ -185,13 +194,15 @@ def load_inputs(bag: Bag, cfg: DetectorConfig, opts: DetectOptions = DetectOptio
                 scans.append(ScanRec(scan, m.log_time, order))
         elif m.topic == opts.truth_topic and hasattr(msg, "normal"):
             truth.append((m.log_time, msg))
+        elif m.topic == opts.seam_truth_topic and hasattr(msg, "joint_type"):
+            seam_truth.append((m.log_time, msg))
         elif m.topic == opts.move_status_topic and hasattr(msg, "status_list"):
             for st in msg.status_list:
                 uid = bytes(st.goal_info.goal_id.uuid)
                 if int(st.status) == GOAL_SUCCEEDED and uid not in succeeded:
                     succeeded.add(uid)
                     done.append(m.log_time)
-    return Inputs(joints, scans, truth, dropped, move_done=sorted(done))
+    return Inputs(joints, scans, truth, dropped, move_done=sorted(done), seam_truth=seam_truth)
 
 
 def _truth_at(truth, t_ns: int):
@@ -366,6 +377,16 @@ def detect(
         raise BagError(
             f"unknown method {', '.join(bad)}; choose from {', '.join(sorted(METHODS))}"
         )
+    inputs = _checked_inputs(bag, cfg, opts)
+    rows = []
+    for i, rb in enumerate(find_sweeps(inputs, cfg, mode, opts), 1):
+        for method in methods:
+            rows.append(fit_sweep(i, rb, method, inputs, cfg))
+    return rows, inputs
+
+
+def _checked_inputs(bag: Bag, cfg: DetectorConfig, opts: DetectOptions) -> Inputs:
+    """load_inputs, or NoJointStates when the bag has no usable joint states."""
     if opts.joint_topic not in bag.topics or not bag.topics[opts.joint_topic].count:
         have = ", ".join(sorted(bag.topics)) or "none"
         raise NoJointStates(
@@ -378,11 +399,125 @@ def detect(
             f"{bag.path}: none of the {bag.topics[opts.joint_topic].count} {opts.joint_topic} "
             f"messages is usable for joint {cfg.joint_name!r} ({inputs.dropped or 'not named'})"
         )
-    rows = []
-    for i, rb in enumerate(find_sweeps(inputs, cfg, mode, opts), 1):
-        for method in methods:
-            rows.append(fit_sweep(i, rb, method, inputs, cfg))
+    return inputs
+
+
+@dataclass
+class SeamFit:
+    """One sweep's seam (a row of ``detect --seam``, a line of its --json): the seam in the
+    sweep's frame, or ``problems`` saying why there is none; against /sim/seam when recorded."""
+
+    sweep: int
+    kind: str
+    start_ns: int
+    scans: int
+    points: int
+    joint: str = ""
+    confidence: float = math.nan
+    point: list | None = None
+    direction: list | None = None
+    length: float = math.nan
+    opening_angle: float = math.nan
+    gap: float = math.nan
+    step: float = math.nan
+    direction_sd: float = math.nan
+    position_sd: float = math.nan
+    problems: str = ""
+    truth_joint: str = ""
+    direction_error_deg: float = math.nan
+    position_error: float = math.nan  # m: the seam's point from the true line
+    notes: list = field(default_factory=list)
+
+    def to_json(self) -> dict:
+        def num(x):
+            return None if isinstance(x, float) and not math.isfinite(x) else x
+
+        return {k: num(v) for k, v in self.__dict__.items()}
+
+
+def fit_seam(index: int, rb: Rebuilt, inputs: Inputs, cfg: DetectorConfig, expected="auto"):
+    """The seam of one rebuilt sweep, as plane_detector's DetectSeam finds it."""
+    import numpy as np
+
+    from hlrf_perception.seam import SeamError, detect_seam
+    from hlrf_perception.soundness import check_seam
+
+    sw = rb.swept
+    row = SeamFit(index, sw.kind, sw.start_ns, sw.scans, len(sw.sweep), notes=list(sw.notes))
+    try:
+        est = detect_seam(sw.sweep, cfg.seam(), expected=expected)
+    except SeamError as e:
+        row.problems = f"{e.code}: {e}"
+        return row
+    problems = check_seam(est, cfg.rules)
+    row.problems = "; ".join(problems)
+    row.joint, row.confidence = est.joint, float(est.confidence)
+    row.point = [float(v) for v in est.point]
+    row.direction = [float(v) for v in est.direction]
+    row.length = float(np.linalg.norm(est.extent[1] - est.extent[0]))
+    row.opening_angle, row.gap, row.step = (
+        float(est.opening_angle),
+        float(est.gap),
+        float(est.step),
+    )
+    row.direction_sd, row.position_sd = float(est.direction_sd), float(est.position_sd)
+    truth = _truth_at(inputs.seam_truth, sw.start_ns) if inputs.seam_truth else None
+    if truth is not None:
+        row.truth_joint = truth.joint_type
+        d = np.array([truth.direction.x, truth.direction.y, truth.direction.z])
+        q = np.array([truth.point.x, truth.point.y, truth.point.z])
+        row.direction_error_deg = math.degrees(math.acos(min(1.0, abs(float(d @ est.direction)))))
+        rel = est.point - q
+        row.position_error = float(np.linalg.norm(rel - (rel @ d) * d))
+    return row
+
+
+def detect_seams(
+    bag: Bag,
+    cfg: DetectorConfig | None = None,
+    mode: str = "auto",
+    opts: DetectOptions = DetectOptions(),
+    expected: str = "auto",
+):
+    """(rows, inputs): the seam of every sweep of the bag (SeamFit rows)."""
+    cfg = cfg if cfg is not None else detector_config()
+    inputs = _checked_inputs(bag, cfg, opts)
+    rows = [
+        fit_seam(i, rb, inputs, cfg, expected)
+        for i, rb in enumerate(find_sweeps(inputs, cfg, mode, opts), 1)
+    ]
     return rows, inputs
+
+
+def format_seam_table(rows, start_ns: int) -> list[str]:
+    head = (
+        f"{'sweep':>5} {'kind':<11} {'t [s]':>7} {'scans':>5} {'points':>6} {'joint':<7} "
+        f"{'conf':>5} {'length [mm]':>11} {'opening/gap/step':>16} {'± dir [deg]':>11} "
+        f"{'± pos [mm]':>10} {'truth':<7} {'dir err [deg]':>13} {'pos err [mm]':>12}"
+    )
+    out = [head]
+    for r in rows:
+        t = (r.start_ns - start_ns) / NS
+        if not r.joint:
+            out.append(
+                f"{r.sweep:5d} {r.kind:<11} {t:7.2f} {r.scans:5d} {r.points:6d} "
+                f"no seam: {r.problems}"
+            )
+            continue
+        dim = {
+            "lap": f"step {r.step * 1000:.2f} mm",
+            "butt": f"gap {r.gap * 1000:.2f} mm",
+        }.get(r.joint, f"{math.degrees(r.opening_angle):.2f}°")
+        de = "" if not math.isfinite(r.direction_error_deg) else f"{r.direction_error_deg:.4f}"
+        pe = "" if not math.isfinite(r.position_error) else f"{r.position_error * 1000:.3f}"
+        out.append(
+            f"{r.sweep:5d} {r.kind:<11} {t:7.2f} {r.scans:5d} {r.points:6d} {r.joint:<7} "
+            f"{r.confidence:5.2f} {r.length * 1000:11.0f} {dim:>16} "
+            f"{math.degrees(r.direction_sd):11.4f} {r.position_sd * 1000:10.3f} "
+            f"{r.truth_joint:<7} {de:>13} {pe:>12}"
+            + (f"  unsound: {r.problems}" if r.problems else "")
+        )
+    return out
 
 
 def format_table(rows, start_ns: int) -> list[str]:
