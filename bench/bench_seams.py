@@ -3,8 +3,9 @@ points-only peers run on the same sweeps, against the Cramér-Rao bound of the t
 
 Sweeps: hlrf_sim.seam_sweeps.continuous_joint_sweep, one full continuous 0..300° sweep at
 2 rad/s (~13 000 points, 40° fan, plates ~0.8 m away, range noise uniform in ±10 mm) of each
-cell configuration (CASES), seeds 0..N-1 (SimConfig(seed=k)). Each sweep is generated once and
-every method runs on that same sweep:
+cell configuration (CASES), seeds 0..N-1 (seam_sweeps.seam_cell(case, k): the seam moved
+across by a seeded draw in [0, 6 mm), so which beams meet the edge varies with the seed
+too). Each sweep is generated once and every method runs on that same sweep:
 
 * ours: detect_seam(sweep, SeamConfig()) (the Sweep: points and beams);
 * Open3D: PointCloud.segment_plane twice (the first plane's inliers removed), the seam the
@@ -50,7 +51,7 @@ Time target: detect_seam on the first fillet sweeps, repeated calls, median, one
 Writes docs/seams.json (per case and method: the metrics above, the CRLB, the Open3D threshold
 sweep, the targets) on a full run; --quick writes it only when --json is given.
 
-Run: make bench BENCH=seams   (HLRF_BENCH_QUICK=1 for --quick: 20 seeds; ~3 min with 100 seeds)
+Run: make bench BENCH=seams   (HLRF_BENCH_QUICK=1: --quick, 20 seeds; ~45 s with 100 seeds)
   or scripts/run.sh python bench/bench_seams.py [--quick] [--seeds N] [--no-peers] [--json PATH]
 """
 
@@ -94,8 +95,8 @@ from hlrf_perception.seam import (  # noqa: E402
     intersection_line,
     seam_crlb,
 )
-from hlrf_sim.seam_sweeps import continuous_joint_sweep  # noqa: E402
-from hlrf_sim.sim import SimConfig  # noqa: E402
+from hlrf_sim.joints import SEAM_CELLS  # noqa: E402
+from hlrf_sim.seam_sweeps import continuous_joint_sweep, seam_cell  # noqa: E402
 
 BENCH = "bench_seams"
 BENCH_PREFIX = HERE.parent / ".venv" / "bench"
@@ -110,37 +111,17 @@ TWO_PLANE = ("fillet", "corner", "lug")  # the joints an intersection line can g
 CRLB_CASES = ("fillet", "corner", "lug")
 TIME_LIMIT = 0.005  # s
 
-# The cell configurations: (SimConfig keywords, what the joint is).
+# The cell configurations (hlrf_sim.joints.SEAM_CELLS, each seed's seam moved by
+# seam_sweeps.seam_cell) and what the joint is.
 CASES = {
-    "fillet": (
-        dict(
-            joint="fillet",
-            plate_tilt=math.radians(-45.0),
-            joint_yaw=math.radians(-90.0),
-            joint_offset=0.1,
-        ),
-        "90° T-joint",
-    ),
-    "corner": (
-        dict(
-            joint="corner",
-            plate_tilt=math.radians(-22.5),
-            joint_yaw=math.radians(-90.0),
-            joint_offset=0.0,
-        ),
-        "135° corner",
-    ),
-    "lap": (dict(joint="lap", joint_offset=0.05), "10 mm step"),
-    "butt": (dict(joint="butt", joint_offset=0.05), "3 mm gap"),
-    "lug": (
-        dict(
-            joint="lug",
-            plate_tilt=math.radians(-45.0),
-            joint_yaw=math.radians(-90.0),
-            joint_offset=0.1,
-        ),
-        "150x80 mm lug",
-    ),
+    case: (SEAM_CELLS[case], what)
+    for case, what in (
+        ("fillet", "90° T-joint"),
+        ("corner", "135° corner"),
+        ("lap", "10 mm step"),
+        ("butt", "3 mm gap"),
+        ("lug", "150x80 mm lug"),
+    )
 }
 OURS = "ours (detect_seam)"
 O3D_DOC = "Open3D segment_plane x2 (docs)"
@@ -158,7 +139,7 @@ def add_bench_site() -> None:
 
 
 def make_sweep(case: str, seed: int):
-    return continuous_joint_sweep(SimConfig(seed=seed, **CASES[case][0]))
+    return continuous_joint_sweep(seam_cell(case, seed))
 
 
 # ------------------------------------------------------------------------------------------
@@ -244,7 +225,9 @@ def score_peer(case: str, js, planes, elapsed: float) -> dict:
     rec["angle"] = ang
     if ang < PARALLEL_DEG:
         rec["parallel"] = True
-        rec["step_par"] = abs(c1 - c2) * 1e3
+        rec["step_par"] = abs(c1 - c2) * 1e3  # what two parallel planes say of a lap's step
+        if math.isfinite(truth.step):
+            rec["step_par_err"] = rec["step_par"] - truth.step * 1e3
         return rec
     pt, d = intersection_line(n1, c1, n2, c2, truth.point)
     rec.update(dir=dir_error_deg(d, truth.direction), pos=line_distance_mm(pt, truth))
@@ -357,6 +340,8 @@ def summary(recs, extra=None) -> dict:
         seeds=len(recs),
         success=float(m.mean()) if len(recs) else math.nan,
         dir_mean_sd=mean_sd(col(recs, "dir", m)),
+        dir_mean=float(np.mean(col(recs, "dir", m))) if m.any() else math.nan,
+        pos_mean=float(np.mean(col(recs, "pos", m))) if m.any() else math.nan,
         dir_rms=rms(col(recs, "dir", m)),
         pos_mean_sd=mean_sd(col(recs, "pos", m)),
         pos_rms=rms(col(recs, "pos", m)),
@@ -394,8 +379,8 @@ def peer_note(case, recs) -> str:
     lines = sum(r["planes"] >= 2 and not r["parallel"] for r in recs)
     s = f"no edge: 2 parallel planes {len(par)}/{n}"
     if par and case == "lap":
-        e = np.abs(np.array([r["step_par"] for r in par]) - 10.0)
-        s += f" (offsets' difference - 10 mm: |err|+σ {mean_sd(e):.1f} mm)"
+        e = np.abs(np.array([r["step_par_err"] for r in par]))
+        s += f" (their offsets' difference as the step: |err|+σ {mean_sd(e):.1f} mm)"
     if lines:
         s += f", 2 crossing planes {lines}/{n}"
     if one:
@@ -433,8 +418,9 @@ def main(argv=None) -> int:
     o3d_version = None
     if not args.no_peers:
         try:
-            import open3d  # noqa: F401
             from importlib import metadata
+
+            import open3d  # noqa: F401
 
             o3d_version = "?"
             for dist in ("open3d-cpu", "open3d"):
@@ -450,7 +436,8 @@ def main(argv=None) -> int:
     print(
         f"continuous joint sweeps (0..300° at 2 rad/s, 40° fan, uniform ±10 mm), {seeds} seeds "
         f"per case; load average {load[0]:.2f} on {os.cpu_count()} cores; threads: "
-        f"OMP {os.environ.get('OMP_NUM_THREADS')}, OpenBLAS {os.environ.get('OPENBLAS_NUM_THREADS')}"
+        f"OMP {os.environ.get('OMP_NUM_THREADS')}, "
+        f"OpenBLAS {os.environ.get('OPENBLAS_NUM_THREADS')}"
     )
     print(
         "peers: "
@@ -687,8 +674,8 @@ def main(argv=None) -> int:
             ]
         )
     print_table(
-        "Ours against the Cramér-Rao bound (true labels and planes, σ = 10 mm/√3, at ours' point); "
-        "pred: detect_seam's own sd (mean)",
+        "Ours against the Cramér-Rao bound (true labels and planes, σ = 10 mm/√3, at ours' "
+        "point); pred: detect_seam's own sd (mean)",
         [
             "case",
             "seeds",
@@ -704,24 +691,30 @@ def main(argv=None) -> int:
         rows,
     )
 
-    # ---- time: detect_seam on the fillet sweeps, repeated calls
-    sweeps = [make_sweep("fillet", k).sweep for k in range(n_time)]
-    ts = np.concatenate(
-        [call_times(lambda s=s: detect_seam(s, SeamConfig()), repeat=30, warmup=3) for s in sweeps]
-    )
-    npts = int(np.mean([len(s) for s in sweeps]))
-    tci = median_ci(ts)
+    # ---- time: detect_seam on each case's sweeps, repeated calls
+    timing = {}
+    for case in CASES:
+        sweeps = [make_sweep(case, k).sweep for k in range(n_time)]
+        ts = np.concatenate(
+            [
+                call_times(lambda s=s: detect_seam(s, SeamConfig()), repeat=30, warmup=3)
+                for s in sweeps
+            ]
+        )
+        timing[case] = (int(np.mean([len(s) for s in sweeps])), ts, median_ci(ts))
     print_table(
-        "Time of detect_seam (segmentation + seam), fillet sweeps, one core",
-        ["sweeps", "points (mean)", "calls", "median [ms] [95 %]", "p90 [ms]"],
+        "Time of detect_seam (segmentation + seam), each case's sweeps, one core",
+        ["case", "sweeps", "points (mean)", "calls", "median [ms] [95 %]", "p90 [ms]"],
         [
             [
+                case,
                 n_time,
                 npts,
                 ts.size,
                 fmt_ci(tuple(x * 1e3 for x in tci), 2),
                 fmt(float(np.percentile(ts, 90)) * 1e3, 2),
             ]
+            for case, (npts, ts, tci) in timing.items()
         ],
     )
 
@@ -766,6 +759,15 @@ def main(argv=None) -> int:
         f"{round(f * seeds)}/{seeds}",
         MET if f >= 0.95 else NOT_MET,
     )
+    for case in (c for c in TWO_PLANE if c in grid):
+        mm = grid[case]["best"]
+        inside = THRESHOLDS_MM[0] < mm < THRESHOLDS_MM[-1]
+        tgt(
+            f"{case}: Open3D's best threshold ({mm:g} mm) strictly inside the grid "
+            f"{THRESHOLDS_MM[0]:g}..{THRESHOLDS_MM[-1]:g} mm (else the peer may do better "
+            "outside it)",
+            MET if inside else NOT_MET,
+        )
     for case, methods in res.items():
         ours = methods[OURS]
         for label in (O3D_DOC, O3D_BEST, MSAC):
@@ -800,11 +802,12 @@ def main(argv=None) -> int:
                 + ", ".join(parts),
                 verdict,
             )
-    tgt(
-        f"detect_seam ≤ 5 ms on a {npts}-point fillet sweep, one core: median "
-        f"{fmt_ci(tuple(x * 1e3 for x in tci), 2)} ms",
-        limit_verdict(tci, TIME_LIMIT),
-    )
+    for case, (npts, _ts, tci) in timing.items():
+        tgt(
+            f"{case}: detect_seam ≤ 5 ms on a {npts}-point sweep, one core: median "
+            f"{fmt_ci(tuple(x * 1e3 for x in tci), 2)} ms",
+            limit_verdict(tci, TIME_LIMIT),
+        )
 
     end = os.getloadavg()[0]
     print(f"\nMonte Carlo: {elapsed:.0f} s for {seeds} seeds x {len(CASES)} cases")
@@ -821,20 +824,36 @@ def main(argv=None) -> int:
             sigma=SIGMA,
             open3d=o3d_version,
             cases=js_summary,
-            time=dict(
-                sweeps=n_time,
-                points=npts,
-                calls=int(ts.size),
-                median_ms=tci[0] * 1e3,
-                ci_ms=[tci[1] * 1e3, tci[2] * 1e3],
-            ),
+            time={
+                case: dict(
+                    sweeps=n_time,
+                    points=npts,
+                    calls=int(ts.size),
+                    median_ms=tci[0] * 1e3,
+                    ci_ms=[tci[1] * 1e3, tci[2] * 1e3],
+                )
+                for case, (npts, ts, tci) in timing.items()
+            },
             targets=verdicts,
             load_average=[load[0], end],
         )
         json_out.parent.mkdir(parents=True, exist_ok=True)
-        json_out.write_text(json.dumps(out, indent=1, default=_json_default) + "\n")
+        json_out.write_text(json.dumps(_clean(out), indent=1, default=_json_default) + "\n")
         print(f"wrote {json_out}")
     return exit_status(BENCH)
+
+
+def _clean(x):
+    """NaN and inf as null (strict JSON), numpy scalars and arrays as Python values."""
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple, np.ndarray)):
+        return [_clean(v) for v in x]
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
 
 
 def _json_default(x):

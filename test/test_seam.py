@@ -11,7 +11,7 @@ import pytest
 from hlrf_geometry.geometry import GeometryError, Sweep, rot_z
 from hlrf_perception.seam import SeamConfig, SeamError, detect_seam, seam_crlb
 from hlrf_sim.joints import JOINT_TYPES, SEAM_CELLS, JointWorld, SeamTruth, make_joint
-from hlrf_sim.seam_sweeps import continuous_joint_sweep
+from hlrf_sim.seam_sweeps import continuous_joint_sweep, seam_cell
 from hlrf_sim.sim import SimConfig
 from hlrf_sim.world import Plate
 
@@ -21,7 +21,7 @@ SIGMA = 0.010 / math.sqrt(3.0)
 
 
 def sweep_of(case, seed=0, **kw):
-    return continuous_joint_sweep(SimConfig(seed=seed, **{**CASES[case], **kw}))
+    return continuous_joint_sweep(seam_cell(case, seed, **kw))
 
 
 def errors(est, truth):
@@ -117,17 +117,17 @@ def test_without_noise_the_edge_is_within_the_beam_spacing(joint):
 
 # -- with the sensor's noise --------------------------------------------------------------------
 
-# Mean errors over 100 seeds (make bench BENCH=seams, ours, 2026-12-24): direction (deg),
-# position across the line (mm). A mean over 20 seeds of a Rayleigh-like error has a
-# coefficient of variation of 0.12, so 1.6x the 100-seed mean is exceeded about once in 1e4
-# runs (and a biased estimator, 0.86 mm on the fillet when the corner points were dropped,
-# fails).
+# Mean errors over 100 seeds (make bench BENCH=seams, ours, 2026-12-24; docs/seams.json:
+# dir_mean, pos_mean): direction (deg), position across the line (mm). A mean over 20 seeds
+# of a Rayleigh-like error has a coefficient of variation of 0.12, so 1.6x the 100-seed mean
+# is exceeded about once in 1e4 runs (and a biased estimator, 0.86 mm on the fillet when the
+# corner points were dropped, fails).
 MEAN_ERR = {
-    "fillet": (0.040, 0.13),
-    "corner": (0.052, 0.28),
-    "lap": (0.17, 0.45),
-    "butt": (0.032, 0.08),
-    "lug": (0.19, 0.72),
+    "fillet": (0.033, 0.15),
+    "corner": (0.047, 0.26),
+    "lap": (0.16, 0.46),
+    "butt": (0.028, 0.071),
+    "lug": (0.14, 0.50),
 }
 
 

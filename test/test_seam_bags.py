@@ -15,7 +15,7 @@ from hlrf_bag.detect import detect_seams
 ROOT = Path(__file__).resolve().parents[1]
 HLRF_BAG = ROOT / "install" / "hlrf_bag" / "lib" / "hlrf_bag" / "hlrf_bag"
 # Mean errors over 100 seeds (make bench BENCH=seams, ours): direction (deg), position (mm).
-MEAN_ERR = {"fillet": (0.040, 0.13), "lap": (0.17, 0.45)}
+MEAN_ERR = {"fillet": (0.033, 0.15), "lap": (0.16, 0.46)}  # docs/seams.json
 
 
 @pytest.mark.parametrize("joint", ["fillet", "lap"])

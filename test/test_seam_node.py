@@ -23,14 +23,14 @@ WRIST = {"wrist_max_velocity": 4.0, "wrist_max_acceleration": 20.0, "wrist_settl
 
 # The cells of the seam benchmark (hlrf_sim.joints.SEAM_CELLS).
 CASES = SEAM_CELLS
-# Mean errors over 100 seeds (make bench BENCH=seams, 2026-12-24): direction (deg), position
-# across the line (mm).
+# Mean errors over 100 seeds (make bench BENCH=seams, 2026-12-24; docs/seams.json:
+# cases.*.methods[ours].dir_mean, pos_mean): direction (deg), position across the line (mm).
 MEAN_ERR = {
-    "fillet": (0.040, 0.13),
-    "corner": (0.052, 0.28),
-    "lap": (0.17, 0.45),
-    "butt": (0.032, 0.08),
-    "lug": (0.19, 0.72),
+    "fillet": (0.033, 0.15),
+    "corner": (0.047, 0.26),
+    "lap": (0.16, 0.46),
+    "butt": (0.028, 0.071),
+    "lug": (0.14, 0.50),
 }
 
 

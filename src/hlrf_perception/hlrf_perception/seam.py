@@ -222,18 +222,6 @@ class SeamEstimate:
 # -- planes -------------------------------------------------------------------------------------
 
 
-def _subset(sweep: Sweep, mask) -> Sweep:
-    return Sweep(
-        points=sweep.points[mask],
-        origins=sweep.origins[mask],
-        directions=sweep.directions[mask],
-        ranges=sweep.ranges[mask],
-        scan_index=sweep.scan_index[mask],
-        wrist_angles=sweep.wrist_angles,
-        frame_id=sweep.frame_id,
-    )
-
-
 def _refit(x6, mask, n, c, iterations: int = 3) -> PlanePatch:
     """The range-space least-squares plane of the beams in ``mask`` from (n, c), with the
     covariance of its (a, b, c)."""
@@ -278,8 +266,15 @@ def _find_planes(sweep: Sweep, cfg: SeamConfig, notes: list):
         if np.count_nonzero(rest) < cfg.min_plane_points:
             break
         try:
+            # The points alone, PCA refits: each plane is refitted in range space on its own
+            # points afterwards, so msac only has to find it.
             est = msac_fit(
-                _subset(sweep, rest), sigma=cfg.sigma, threshold=band, rng=rng, mixed=True
+                p if rest.all() else p[rest],
+                sigma=cfg.sigma,
+                threshold=band,
+                rng=rng,
+                mixed=True,
+                refit="pca",
             )
         except GeometryError:
             break
@@ -306,6 +301,13 @@ def _find_planes(sweep: Sweep, cfg: SeamConfig, notes: list):
 # -- lines and change points --------------------------------------------------------------------
 
 
+def _cross3(a, b) -> np.ndarray:
+    """a x b of two 3-vectors in plain floats (np.cross costs ~30 us a call)."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def _scan_starts(scan_index: np.ndarray) -> np.ndarray:
     """Index of each scan's first point (the sweep is ordered by scan, then beam)."""
     si = np.asarray(scan_index)
@@ -317,12 +319,17 @@ def _plane_coords(points, origin, e1, e2):
     return np.stack([q @ e1, q @ e2], axis=1)
 
 
-def _fit_line_2d(q: np.ndarray, tol: float, rng, min_inliers: int):
+def _fit_line_2d(q: np.ndarray, tol: float, rng, min_inliers: int, near=None):
     """A robust 2D line through ``q`` (n, 2): RANSAC on pairs, then least squares on the
-    inliers. Returns (point, unit direction, inlier mask) or None."""
+    inliers; ``near`` (point, direction): a line close to the answer, whose inliers start the
+    least squares instead. Returns (point, unit direction, inlier mask) or None."""
     n = len(q)
     if n < max(min_inliers, 2):
         return None
+    if near is not None:
+        c0, d0 = near
+        inl = np.abs((q - c0) @ np.array([-d0[1], d0[0]])) < tol
+        return _line_ls(q, inl, tol, min_inliers)
     i = rng.integers(0, n, size=(256, 2))
     i = i[i[:, 0] != i[:, 1]]
     d = q[i[:, 1]] - q[i[:, 0]]
@@ -335,7 +342,11 @@ def _fit_line_2d(q: np.ndarray, tol: float, rng, min_inliers: int):
     res = np.abs(np.einsum("hk,hnk->hn", nrm, q[None, :, :] - q[i[:, 0]][:, None, :]))
     score = np.minimum(res, tol).sum(axis=1)
     best = int(np.argmin(score))
-    inl = res[best] < tol
+    return _line_ls(q, res[best] < tol, tol, min_inliers)
+
+
+def _line_ls(q, inl, tol, min_inliers):
+    """Least-squares line on the inliers, the inliers anew, until they stop changing."""
     for _ in range(3):
         if np.count_nonzero(inl) < min_inliers:
             return None
@@ -421,7 +432,7 @@ def _on_plane(points, origins, directions, n, c):
 
 def intersection_line(n1, c1, n2, c2, ref):
     """The line of two planes: (point nearest ``ref``, unit direction)."""
-    d = np.cross(n1, n2)
+    d = _cross3(n1, n2)
     d = d / np.linalg.norm(d)
     a = np.stack([n1, n2, d])
     b = np.array([c1, c2, float(d @ ref)])
@@ -441,7 +452,7 @@ def _line_jacobian(planes, ref):
     [n1; n2; d] x = [c1; c2; d . ref] by A^-1 (db - dA x)."""
     p1, p2 = planes
     n1, n2 = p1.normal, p2.normal
-    cr = np.cross(n1, n2)
+    cr = _cross3(n1, n2)
     s = float(np.linalg.norm(cr))
     d = cr / s
     a = np.stack([n1, n2, d])
@@ -459,7 +470,7 @@ def _line_jacobian(planes, ref):
     )
     jac = np.empty((6, 6))
     for k, (dn1, dn2, dc1, dc2) in enumerate(cols):
-        dd = proj @ (np.cross(dn1, n2) + np.cross(n1, dn2))
+        dd = proj @ (_cross3(dn1, n2) + _cross3(n1, dn2))
         rhs = np.array([dc1 - dn1 @ x, dc2 - dn2 @ x, dd @ ref - dd @ x])
         jac[:3, k] = ainv @ rhs
         jac[3:, k] = dd
@@ -474,7 +485,7 @@ def line_covariance(planes, ref, direction=None) -> np.ndarray:
     jac = _line_jacobian(planes, ref)
     if (
         direction is not None
-        and float(np.cross(planes[0].normal, planes[1].normal) @ direction) < 0
+        and float(_cross3(planes[0].normal, planes[1].normal) @ direction) < 0
     ):
         jac[3:] *= -1.0
     c = np.zeros((6, 6))
@@ -530,7 +541,7 @@ def _torch(point, axis, travel, travel_angle):
     z = axis / np.linalg.norm(axis)
     x = travel - (travel @ z) * z
     x = x / np.linalg.norm(x)
-    y = np.cross(z, x)
+    y = _cross3(z, x)
     ca, sa = math.cos(travel_angle), math.sin(travel_angle)
     z2 = ca * z + sa * x
     x2 = ca * x - sa * z
@@ -543,32 +554,42 @@ def _confidence(margin: float, scale: float) -> float:
     return float(0.5 + 0.5 * math.tanh(margin / scale))
 
 
-def _first_visible(o, u, p, only1, only2, planes, margin):
+def _first_visible(o, u, p, s1, s2, only1, only2, planes, margin):
     """For each ray (o, u) of a point near the corner: True where it meets plane 1's seen
     part before plane 2's (a point near the corner is on the plate its ray meets first). A
     plate's seen part: the stretch of the planes' line its own points span, out to the farthest
     of them from the line (so the extension of a lug's plane past its ends and above its top
-    does not count)."""
+    does not count). ``s1``, ``s2``: every point's signed distance to each plane, from which
+    its distance to the line follows (the offset from the line lies in span(n1, n2))."""
     (n1, c1), (n2, c2) = planes
-    ref = p.mean(axis=0)
+    g = float(n1 @ n2)
     try:
-        pt, d = intersection_line(n1, c1, n2, c2, ref)
+        pt, d = intersection_line(n1, c1, n2, c2, p[0])
     except np.linalg.LinAlgError:
         return np.ones(len(o), bool)
+    inv = 1.0 / max(1.0 - g * g, 1e-12)
+    tp = p @ d
     hits = []
-    for (n, c), only in (((n1, c1), only1), ((n2, c2), only2)):
-        rel = p[only] - pt
-        t = rel @ d
-        dist = _off_line(rel, t)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r = (c - o @ n) / (u @ n)
-        q = o + np.where(np.isfinite(r), r, 0.0)[:, None] * u - pt
-        tq = q @ d
-        dq = _off_line(q, tq)
-        if len(t) < 5:
+    for (n, c), only, s_other, (n_o, c_o) in (
+        ((n1, c1), only1, s2, (n2, c2)),
+        ((n2, c2), only2, s1, (n1, c1)),
+    ):
+        if np.count_nonzero(only) < 5:
             hits.append(np.full(len(o), np.inf))
             continue
-        seen = (tq >= t.min()) & (tq <= t.max()) & (dq <= dist.max() + margin)
+        t = tp[only]
+        s_a = s1[only] if only is only1 else s2[only]
+        s_b = s_other[only]
+        dist2 = (s_a * s_a - 2.0 * g * s_a * s_b + s_b * s_b) * inv
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = (c - o @ n) / (u @ n)
+        q = o + np.where(np.isfinite(r), r, 0.0)[:, None] * u
+        tq = q @ d
+        # q is on this plane: its distance to the line is |its distance to the other| / sin.
+        dq2 = np.square(q @ n_o - c_o) * inv
+        seen = (
+            (tq >= t.min()) & (tq <= t.max()) & (np.sqrt(dq2) <= math.sqrt(dist2.max()) + margin)
+        )
         hits.append(np.where(seen & (r > 0), r, np.inf))
     r1, r2 = hits
     return np.where(np.isfinite(r1) | np.isfinite(r2), r1 <= r2, True)
@@ -581,8 +602,9 @@ def _two_planes(sweep, x6, found, cfg, notes, t0):
     pats = None
     o, u = sweep.origins, sweep.directions
     for rnd in range(2):
-        d1 = np.abs(p @ n1 - c1)
-        d2 = np.abs(p @ n2 - c2)
+        s1 = p @ n1 - c1
+        s2 = p @ n2 - c2
+        d1, d2 = np.abs(s1), np.abs(s2)
         both = (d1 < band) & (d2 < band)
         # A point within the band of both (near the corner) goes to the plane its ray meets
         # first: the visible one of a concave corner. Decided from the ray, not from the noisy
@@ -592,7 +614,7 @@ def _two_planes(sweep, x6, found, cfg, notes, t0):
         first1 = np.ones(len(p), bool)
         if np.any(both):
             first1[both] = _first_visible(
-                o[both], u[both], p, only1, only2, ((n1, c1), (n2, c2)), band
+                o[both], u[both], p, s1, s2, only1, only2, ((n1, c1), (n2, c2)), band
             )
         m1 = only1 | (both & first1)
         m2 = only2 | (both & ~first1)
@@ -611,10 +633,11 @@ def _two_planes(sweep, x6, found, cfg, notes, t0):
         pats = pats[::-1]
     a, b = pats
     angle = math.acos(max(-1.0, min(1.0, float(a.normal @ b.normal))))
-    ref = np.r_[p[a.mask].mean(axis=0) * 0.5 + p[b.mask].mean(axis=0) * 0.5]
+    pa, pb = p[a.mask], p[b.mask]
+    ref = 0.5 * (pa.mean(axis=0) + pb.mean(axis=0))
     pt, d = intersection_line(a.normal, a.offset, b.normal, b.offset, ref)
     d = _orient(d)
-    ext = _extent([p[a.mask], p[b.mask]], pt, d, cfg.extent_band)
+    ext = _extent([pa, pb], pt, d, cfg.extent_band)
     if ext is None:
         raise SeamError(
             f"two plates ({a.num_points} and {b.num_points} points, {math.degrees(angle):.1f}° "
@@ -630,17 +653,16 @@ def _two_planes(sweep, x6, found, cfg, notes, t0):
     )
     cov = line_covariance(pats, pt, d)
     # Concave (the other plate in front of each: a trough the torch reaches into) or convex.
-    front_b = float(np.median(p[b.mask] @ a.normal - a.offset))
-    front_a = float(np.median(p[a.mask] @ b.normal - b.offset))
+    front_b = float(np.mean(pb @ a.normal)) - a.offset
+    front_a = float(np.mean(pa @ b.normal)) - b.offset
     concave = front_a > 0 and front_b > 0
     opening = math.pi - angle if concave else math.pi + angle
     # Type: is either plate seen beyond the line (a T-joint's flange past its web)?
     far = []
-    for pl in (a, b):
-        q = p[pl.mask]
-        m = np.cross(d, pl.normal)
-        s = (q - pt) @ m
-        if np.median(s) < 0:
+    for pl, q in ((a, pa), (b, pb)):
+        m = _cross3(d, pl.normal)
+        s = q @ m - float(pt @ m)
+        if 2 * np.count_nonzero(s > 0) < len(s):  # the side most of its points are on
             s = -s
         far.append(float(np.count_nonzero(s < -cfg.far_margin)) / len(q))
     base_i = int(np.argmax(far))
@@ -650,9 +672,9 @@ def _two_planes(sweep, x6, found, cfg, notes, t0):
     scores["corner"] = _confidence(cfg.far_fraction - f, cfg.far_fraction / 2)
     tee = 1.0 - scores["corner"]
     # A lug: the base plate is seen past both ends of the web, near the line.
-    tw = (p[web.mask] - pt) @ d
+    tw = (pb if web is b else pa) @ d - float(pt @ d)
     w_lo, w_hi = np.percentile(tw, [1.0, 99.0])
-    qb = p[base.mask] - pt
+    qb = (pa if base is a else pb) - pt
     tb = qb @ d
     near = _off_line(qb, tb) < cfg.extent_band
     beyond_lo = int(np.count_nonzero(near & (tb < w_lo - cfg.lug_margin)))
@@ -741,7 +763,8 @@ def _lap(sweep, x6, n0, c0, family, cfg, notes, rng, t0):
         return None
     c2d, d2d, _ = fit
     pats = None
-    for _round in range(3):
+    planes = ((n0, c0), (n0, c0))
+    for rnd in range(2):
         s = _side_split(p[idx], c2d, d2d, origin, e1, e2)
         margin = cfg.line_tolerance
         ma = np.zeros(len(p), bool)
@@ -750,7 +773,9 @@ def _lap(sweep, x6, n0, c0, family, cfg, notes, rng, t0):
         mb[idx[s > margin]] = True
         if min(np.count_nonzero(ma), np.count_nonzero(mb)) < cfg.min_plane_points:
             return None
-        pats = [_refit(x6, ma, n0, c0), _refit(x6, mb, n0, c0)]
+        it = 3 if rnd == 0 else 1  # later rounds start at the planes they refine
+        pats = [_refit(x6, ma, *planes[0], it), _refit(x6, mb, *planes[1], it)]
+        planes = tuple((pl.normal, pl.offset) for pl in pats)
         # The two-plane split along each scan, from both plates' residuals.
         ea = (p[idx] @ pats[0].normal - pats[0].offset) ** 2
         eb = (p[idx] @ pats[1].normal - pats[1].offset) ** 2
@@ -762,7 +787,7 @@ def _lap(sweep, x6, n0, c0, family, cfg, notes, rng, t0):
         q2 = 0.5 * (
             _plane_coords(onp[j - 1], origin, e1, e2) + _plane_coords(onp[j], origin, e1, e2)
         )
-        fit = _fit_line_2d(q2, cfg.line_tolerance, rng, cfg.min_crossings)
+        fit = _fit_line_2d(q2, cfg.line_tolerance, rng, cfg.min_crossings, near=(c2d, d2d))
         if fit is None:
             return None
         c2d, d2d, inl = fit
@@ -797,7 +822,7 @@ def _lap(sweep, x6, n0, c0, family, cfg, notes, rng, t0):
     ends = (pt + lo * d, pt + hi * d)
     cov = _edge_covariance(q2[inl], c2d, d2d, e1, e2, d, upper, len(t_on))
     # The weld: in the corner of the edge face and the lower plate.
-    into_lower = np.cross(d, upper.normal)
+    into_lower = _cross3(d, upper.normal)
     # into_lower points from the upper plate's side toward the lower one's.
     side_up = float(np.median(p[upper.mask] @ into_lower - mid @ into_lower))
     if side_up > 0:
@@ -993,7 +1018,7 @@ def detect_seam(sweep: Sweep, config: SeamConfig = SeamConfig(), expected: str =
     if est is None:
         # One plane family: the largest plane, with what lies within max_step of it.
         n0, c0, m0 = found[0]
-        pat = _refit(x6, m0, n0, c0)
+        pat = _refit(x6, m0, n0, c0, 1)  # which points lie near it: one step is enough
         family = np.abs(sweep.points @ pat.normal - pat.offset) < cfg.max_step + cfg.band
         if len(found) == 2:
             n1, c1, _ = found[1]

@@ -17,6 +17,7 @@ import numpy as np
 
 from hlrf_geometry.geometry import Sweep, beam_rays, scans_to_sweep
 
+from .joints import SEAM_CELLS
 from .sim import SimConfig, Simulation
 from .world import paper_beam_angles
 
@@ -60,3 +61,19 @@ def continuous_joint_sweep(
     else:
         labels = np.zeros(len(sweep), dtype=int)
     return JointSweep(sweep, labels, world, float(t_end))
+
+
+# Where the seam lies against the beams changes with the seed by up to this much (m): with a
+# fixed seam, which beams fall into a butt joint's gap or onto a lap's edge face would be the
+# same in every seed, and the spread over seeds would only be the range noise's.
+CELL_JITTER = 0.006
+
+
+def seam_cell(case: str, seed: int = 0, **overrides) -> SimConfig:
+    """The SimConfig of a seam cell (joints.SEAM_CELLS[case]) for ``seed``: its seam moved
+    across by a seeded uniform draw in [0, CELL_JITTER) m; ``overrides`` on top."""
+    kw = dict(SEAM_CELLS[case])
+    jitter = np.random.default_rng([int(seed), 19]).uniform(0.0, CELL_JITTER)
+    kw["joint_offset"] = kw.get("joint_offset", 0.0) + jitter
+    kw.update(overrides)
+    return SimConfig(seed=int(seed), **kw)
