@@ -252,6 +252,48 @@ MUTATIONS = (
         ),
         "the hand-eye Jacobian uses the plate normal in {B}, not in each scan's frame",
     ),
+    Mutation(
+        "seam-drops-corner-points",
+        PD + "seam.py",
+        "        m1 = only1 | (both & first1)\n        m2 = only2 | (both & ~first1)\n",
+        "        m1 = only1\n        m2 = only2\n",
+        ("test/test_seam.py", "-k", "spread"),
+        "the points near the corner, within both plates' bands, are dropped (biases the seam)",
+    ),
+    Mutation(
+        "seam-covariance-scale",
+        PD + "seam.py",
+        "    s2 = float(e @ e) / max(k - 3, 1)\n",
+        "    s2 = 0.2 * float(e @ e) / max(k - 3, 1)\n",
+        ("test/test_seam.py", "-k", "spread"),
+        "each plate's covariance is 5x too small (the seam's reported uncertainty lies)",
+    ),
+    Mutation(
+        "seam-shadow-taken-for-a-gap",
+        PD + "seam.py",
+        "    if front >= cfg.min_crossings:\n",
+        "    if False:\n",
+        ("test/test_seam.py", "-k", "edge_on"),
+        "a web's shadow under grazing beams is reported as a butt joint's gap",
+    ),
+    Mutation(
+        "seam-lap-sides-unchecked",
+        PD + "seam.py",
+        "    if max(a.rms, b.rms) > LAP_MAX_RMS * cfg.sigma:\n",
+        "    if False:\n",
+        ("test/test_seam.py", "-k", "cramer_rao"),
+        "a lap's sides are not checked to be one plate each (a T-joint under Gaussian noise "
+        "read as a 20 mm lap)",
+    ),
+    Mutation(
+        "seam-frame-offset-covariance",
+        PD + "seam.py",
+        "            m[2, :2] = tr @ old\n",
+        "",
+        ("test/test_seam.py", "-k", "another_frame"),
+        "a seam moved to base_link keeps its plates' offset covariance as if the frame had not "
+        "moved",
+    ),
 )
 
 

@@ -189,5 +189,7 @@ def test_a_joint_other_than_the_one_asked_for_is_refused(procs, ros):
     assert res.status == GoalStatus.STATUS_ABORTED
     assert res.result.error == "mismatch", res.result.message
     assert "asked for a lap joint, the sweep shows a butt" in res.result.message
-    res = detect_seam(ros, expected_joint="butt")
-    assert res.status == GoalStatus.STATUS_SUCCEEDED, res.result.message
+    # The cell client's call (docs/seams.md shows it).
+    status, result, err = ros.detect_seam(mode="continuous", velocity=2.0, expected_joint="butt")
+    assert err is None and status == GoalStatus.STATUS_SUCCEEDED, (err, result.message)
+    assert result.seam.joint_type == "butt"

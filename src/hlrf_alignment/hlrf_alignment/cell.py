@@ -133,6 +133,17 @@ class Cell:
         g = goal if goal is not None else _make(DetectPlane.Goal(), fields)
         return self.goal(DetectPlane, "detect_plane", g, timeout, feedback)
 
+    def detect_seam(self, goal=None, timeout: float = 300.0, feedback=None, **fields):
+        """A DetectSeam goal (``goal``, or one made from ``fields``; travel_angle NaN unless
+        given: the node's seam_travel_angle) to /detect_seam."""
+        import math
+
+        from hlrf_interfaces.action import DetectSeam
+
+        if goal is None:
+            goal = _make(DetectSeam.Goal(), {"travel_angle": math.nan, **fields})
+        return self.goal(DetectSeam, "detect_seam", goal, timeout, feedback)
+
     def align(self, goal=None, timeout: float = 600.0, feedback=None, **fields):
         """An AlignPlane goal (``goal``, or one made from ``fields``) to /align_plane."""
         from hlrf_interfaces.action import AlignPlane
