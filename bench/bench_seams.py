@@ -108,6 +108,7 @@ THRESHOLDS_MM = (5.0, 7.5, 10.0, 15.0, 20.0, 30.0)
 FOUND_DEG, FOUND_MM = 5.0, 20.0  # a line this close to the truth is "found"
 PARALLEL_DEG = math.degrees(SeamConfig().parallel_angle)
 TWO_PLANE = ("fillet", "corner", "lug")  # the joints an intersection line can give
+EDGES = (("lap", "step"), ("butt", "gap"), ("v_groove", "gap"))  # the edge joints, their size
 CRLB_CASES = ("fillet", "corner", "lug")
 TIME_LIMIT = 0.005  # s
 
@@ -120,6 +121,7 @@ CASES = {
         ("corner", "135° corner"),
         ("lap", "10 mm step"),
         ("butt", "3 mm gap"),
+        ("v_groove", "60° V-groove, 2 mm root"),
         ("lug", "150x80 mm lug"),
     )
 }
@@ -198,6 +200,8 @@ def run_ours(case: str, js, crlb: bool = True) -> dict:
             rec["step"] = (est.step - truth.step) * 1e3
         if math.isfinite(truth.gap):
             rec["gap"] = (est.gap - truth.gap) * 1e3
+        if math.isfinite(truth.opening_angle):
+            rec["opening"] = math.degrees(est.opening_angle - truth.opening_angle)
     if crlb and case in CRLB_CASES:
         ref = est.point if est is not None else truth.point
         rec["crlb_dir"], rec["crlb_pos"] = crlb_vars(js, ref)
@@ -347,7 +351,7 @@ def summary(recs, extra=None) -> dict:
         pos_rms=rms(col(recs, "pos", m)),
         time_median_ms=float(np.median(col(recs, "time"))) if recs else math.nan,
     )
-    for k in ("step", "gap"):
+    for k in ("step", "gap", "opening"):  # mm, mm, deg
         if recs and k in recs[0]:
             x = col(recs, k, m)
             x = x[np.isfinite(x)]
@@ -604,7 +608,7 @@ def main(argv=None) -> int:
 
     # ---- lap and butt edges
     rows = []
-    for case, key in (("lap", "step"), ("butt", "gap")):
+    for case, key in EDGES:
         recs = res[case][OURS]
         m = okmask(recs)
         x = col(recs, key, m)
@@ -622,7 +626,7 @@ def main(argv=None) -> int:
             ]
         )
     print_table(
-        "Lap and butt: the edge line (ours) [95 % bootstrap intervals]",
+        "Lap, butt and V-groove: the edge / root line (ours) [95 % bootstrap intervals]",
         [
             "case",
             "success",
@@ -739,7 +743,7 @@ def main(argv=None) -> int:
                 f"{case}: {unit} rms ≤ 1.3 x CRLB rms: ratio {fmt_ci(ci, 2)}",
                 limit_verdict(ci, 1.3),
             )
-    for case, key in (("lap", "step"), ("butt", "gap")):
+    for case, key in EDGES:
         recs = res[case][OURS]
         m = okmask(recs)
         ci = boot_mean_sd(col(recs, "pos", m), rng)

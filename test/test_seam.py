@@ -127,6 +127,7 @@ MEAN_ERR = {
     "corner": (0.047, 0.26),
     "lap": (0.16, 0.46),
     "butt": (0.028, 0.071),
+    "v_groove": (0.070, 0.54),
     "lug": (0.14, 0.50),
 }
 
@@ -162,7 +163,7 @@ def test_over_seeds_the_seam_is_within_its_measured_spread_and_of_the_right_type
         assert 0.5 < ratio < 2.0, (joint, ratio)
     if joint == "lap":
         assert np.all(np.abs(a[:, 4] - a[:, 6]) < 1e-3)
-    if joint == "butt":
+    if joint in ("butt", "v_groove"):
         assert np.all(np.abs(a[:, 5] - a[:, 7]) < 1e-3)
 
 
@@ -280,6 +281,33 @@ def test_a_web_seen_edge_on_is_not_taken_for_a_butt_gap():
     js = continuous_joint_sweep(SimConfig(seed=0, joint="fillet"))
     with pytest.raises(SeamError, match="stand in front of the plate"):
         detect_seam(js.sweep)
+
+
+@pytest.mark.parametrize("backing", [0.01, 0.05])
+def test_a_butt_joint_over_a_backing_bar_stays_a_butt_joint(backing):
+    # Points behind the gap at one depth (a backing bar) are no V-groove's flanks: the square
+    # gap over a backing explains the ranges better.
+    for seed in range(3):
+        js = sweep_of("butt", seed=seed, joint_backing=backing)
+        est = detect_seam(js.sweep)
+        assert est.joint == "butt", est.message()
+        assert abs(est.gap - js.world.seam.gap) < 1e-3, est.message()
+
+
+@pytest.mark.parametrize(
+    "dims", [{}, {"joint_thickness": 0.02}, {"joint_angle": R(45)}, {"joint_gap": 0.0035}]
+)
+def test_v_grooves_of_other_sizes_give_their_root_and_angle(dims):
+    for seed in range(3):
+        js = sweep_of("v_groove", seed=seed, **dims)
+        est = detect_seam(js.sweep)
+        t = js.world.seam
+        assert est.joint == "v_groove", est.message()
+        ang, dist = errors(est, t)
+        assert ang < 0.5 and dist < 3.0, (ang, dist)
+        # 4.6° sd over seeds for the 12 mm groove (bench_seams): within 3 sd.
+        assert abs(math.degrees(est.opening_angle - t.opening_angle)) < 14.0
+        assert abs(est.gap - t.gap) < 1e-3
 
 
 def test_a_joint_other_than_the_one_expected_is_refused():

@@ -30,6 +30,7 @@ MEAN_ERR = {
     "corner": (0.047, 0.26),
     "lap": (0.16, 0.46),
     "butt": (0.028, 0.071),
+    "v_groove": (0.070, 0.54),
     "lug": (0.14, 0.50),
 }
 
@@ -132,6 +133,9 @@ def test_detect_seam_returns_the_whole_seam_line_and_the_torch_pose(procs, ros, 
         assert abs(s.step - truth.step) < 0.001, r.message
     else:
         assert abs(s.gap - truth.gap) < 0.001, r.message
+    if joint == "v_groove":
+        # 4.6° sd over seeds (bench_seams): within 3 sd.
+        assert abs(math.degrees(s.opening_angle - truth.opening_angle)) < 14.0, r.message
     assert len(s.planes) == 2
     # The torch: at the seam (a lap's in the corner under the upper plate's edge), its axis
     # at the plates (the bisector of the true normals for a fillet, corner and lug), its x
@@ -151,7 +155,7 @@ def test_detect_seam_returns_the_whole_seam_line_and_the_torch_pose(procs, ros, 
     assert abs(abs(float(x @ d)) - math.cos(travel)) < 0.02
     rel = t[:3, 3] - _vec(truth.point)
     off = np.linalg.norm(rel - (rel @ _vec(truth.direction)) * _vec(truth.direction))
-    assert off < (truth.step + 0.002 if joint == "lap" else 0.002), off
+    assert off < (truth.step if joint == "lap" else 0.0) + bound(mean_dist) / 1000.0, off
     # In base_link, with the wrist pose the sim published: the same seam.
     assert r.seam_base.header.frame_id == "base_link"
     bw = wrist_pose(ros)

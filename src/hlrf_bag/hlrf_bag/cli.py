@@ -19,6 +19,8 @@ import math
 import os
 import sys
 
+from hlrf_perception.seam import EXPECTED as SEAM_EXPECTED
+
 from .errors import BagError
 
 DEFAULT_TOPICS = [
@@ -191,7 +193,7 @@ def _parser() -> _Parser:
     d.add_argument(
         "--expected",
         default="auto",
-        choices=("auto", "fillet", "corner", "lap", "butt", "lug"),
+        choices=SEAM_EXPECTED,
         help="--seam: the joint expected (another one is reported as no seam)",
     )
     d.add_argument("--scan-topic", default="/scan")

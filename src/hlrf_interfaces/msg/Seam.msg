@@ -3,7 +3,7 @@
 # Frame of the seam (normally wrist_link {W}, or base_link {B}) and the last scan's time.
 std_msgs/Header header
 
-# Joint type: fillet, corner, lap, butt, lug (v_groove: the sim's world only, not detected).
+# Joint type: fillet, corner, lap, butt, lug, v_groove.
 string joint_type
 # Confidence of the type, 0..1, and the type scores it was chosen from (same order).
 float64 confidence
@@ -12,7 +12,7 @@ float64[] candidate_scores
 
 # The seam line: a point on it (the middle of its extent) and its unit direction. fillet,
 # corner, lug: the two plates' intersection; lap: the upper plate's edge; butt: the gap's
-# centre line.
+# centre line; v_groove: the root line (the groove's bottom, under its centre).
 geometry_msgs/Point point
 geometry_msgs/Vector3 direction
 # The stretch of the line both plates were seen along (lug: the lug's foot).
@@ -25,8 +25,8 @@ float64[36] covariance
 float64 direction_sd
 float64 position_sd
 
-# Opening angle between the plates (fillet, corner, lug; NaN otherwise), butt gap and lap step
-# (m; NaN where the type has none).
+# Opening angle between the plates (fillet, corner, lug) or of the groove (v_groove; NaN
+# otherwise), butt gap or V-groove root gap and lap step (m; NaN where the type has none).
 float64 opening_angle
 float64 gap
 float64 step

@@ -54,8 +54,8 @@ BIG = 2.0  # the size of a "large" plate (m)
 # The cells the seam benchmark, the tests and the sample bags use (SimConfig / sim_node
 # parameters on top of the plate at 0.8 m): for a fillet, a corner and a lug the wrist axis
 # along the joint's bisector (the base plate tilted by half the plates' angle, the seam along
-# x_w), as a torch-mounted sensor looks into the joint; over the plate for a lap and a butt
-# joint. Straight down onto a web, the beams graze it (too few points to fit).
+# x_w), as a torch-mounted sensor looks into the joint; over the plate for a lap, a butt and a
+# V-groove. Straight down onto a web, the beams graze it (too few points to fit).
 SEAM_CELLS = {
     "fillet": {
         "joint": "fillet",
@@ -71,6 +71,7 @@ SEAM_CELLS = {
     },
     "lap": {"joint": "lap", "joint_offset": 0.05},
     "butt": {"joint": "butt", "joint_offset": 0.05},
+    "v_groove": {"joint": "v_groove", "joint_offset": 0.05},
     "lug": {
         "joint": "lug",
         "plate_tilt": math.radians(-45.0),
