@@ -1319,9 +1319,16 @@ def detect_seam(sweep: Sweep, config: SeamConfig = SeamConfig(), expected: str =
         if est is None:
             est = _butt(sweep, x6, pat, cfg, notes, rng, t0)
         if est is None:
+            scans = int(np.unique(sweep.scan_index).size)
             raise SeamError(
-                f"one plate only ({pat.num_points} points, no second plane, no step and no gap "
-                "along the scans): no seam in the sweep",
+                f"one plate only ({pat.num_points} points in {scans} scans, no second plane, no "
+                "step and no gap along the scans): no seam in the sweep"
+                + (
+                    "; a lap's step or a butt's gap needs many scans across it (a continuous "
+                    "sweep gives about 100)"
+                    if scans < 60
+                    else ""
+                ),
                 "no_seam",
             )
     if expected != "auto" and est.joint != expected:
