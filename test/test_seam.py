@@ -375,3 +375,33 @@ def test_the_line_jacobian_is_the_derivative_of_the_intersection():
         h = 1e-6
         num = np.stack([(line(h * e) - line(-h * e)) / (2 * h) for e in np.eye(6)], axis=1)
         np.testing.assert_allclose(jac, num, rtol=1e-4, atol=1e-6 * np.abs(num).max())
+
+
+@pytest.mark.parametrize(
+    "step_deg, found",
+    [
+        (30, ("fillet", "corner")),
+        (10, ("fillet", "corner", "butt", "v_groove", "lug")),
+    ],
+)
+def test_stop_and_go_sweeps_find_what_their_scans_can_show(step_deg, found):
+    from hlrf_geometry.geometry import scans_to_sweep, wrist_angles
+    from hlrf_sim.sim import Simulation
+    from hlrf_sim.world import paper_beam_angles
+
+    for case in SEAM_CELLS:
+        cfg = seam_cell(case, 1)
+        sim = Simulation(cfg)
+        psi = wrist_angles(R(step_deg), 0.0, R(300))
+        a = paper_beam_angles()
+        sweep = scans_to_sweep(sim.lrf.measure(a, psi, mm=False).ranges, a, psi, cfg.mounting())
+        if case in found:
+            est = detect_seam(sweep)
+            assert est.joint == case, (case, est.message())
+            ang, dist = errors(est, sim.plate.seam)
+            mean_ang, mean_dist = MEAN_ERR[case]
+            # fewer points than a continuous sweep: a wider bound (x sqrt of the point ratio)
+            assert ang < 4 * mean_ang * 3.4 and dist < 4 * mean_dist * 3.4, (case, ang, dist)
+        else:
+            with pytest.raises(SeamError, match="needs many scans across it"):
+                detect_seam(sweep)
