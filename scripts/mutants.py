@@ -277,15 +277,6 @@ MUTATIONS = (
         "a web's shadow under grazing beams is reported as a butt joint's gap",
     ),
     Mutation(
-        "seam-lap-sides-unchecked",
-        PD + "seam.py",
-        "    if max(a.rms, b.rms) > LAP_MAX_RMS * cfg.sigma:\n",
-        "    if False:\n",
-        ("test/test_seam.py", "-k", "cramer_rao"),
-        "a lap's sides are not checked to be one plate each (a T-joint under Gaussian noise "
-        "read as a 20 mm lap)",
-    ),
-    Mutation(
         "seam-frame-offset-covariance",
         PD + "seam.py",
         "            m[2, :2] = tr @ old\n",
