@@ -197,3 +197,91 @@ def test_a_joint_other_than_the_one_asked_for_is_refused(procs, ros):
     status, result, err = ros.detect_seam(mode="continuous", velocity=2.0, expected_joint="butt")
     assert err is None and status == GoalStatus.STATUS_SUCCEEDED, (err, result.message)
     assert result.seam.joint_type == "butt"
+
+
+def test_detect_seam_through_the_real_drivers_on_the_emulated_devices(procs, ros, tmp_path):
+    """serial-sim: urg_node and wrist_node on the emulated SCIP sensor and Dynamixel servo, the
+    emulators' process measuring the same joint world (its configuration crosses the process
+    boundary): the fillet's seam, as in topics mode."""
+    from action_msgs.msg import GoalStatus
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import LaserScan
+
+    from graph_helpers import start_serial_sim
+
+    paths = start_serial_sim(
+        procs,
+        tmp_path,
+        wrist_max_velocity=4.0,
+        wrist_max_acceleration=20.0,
+        seed=12,
+        **CASES["fillet"],
+    )
+    procs.node(
+        "hlrf_driver", "urg_node", params={"serial_port": paths["lrf"], "calibrate_time": True}
+    )
+    procs.node(
+        "hlrf_driver",
+        "wrist_node",
+        params={"port": paths["wrist"], "speed": 4.0, "acceleration": 20.0},
+    )
+    procs.node("hlrf_perception", "plane_detector")
+    ros.wait_for_nodes({"sim_node", "urg_node", "wrist_node", "plane_detector"}, procs=procs)
+    scans = []
+    sub = ros.node.create_subscription(LaserScan, "scan", scans.append, qos_profile_sensor_data)
+    ros.wait_for(lambda: len(scans) > 5, 20.0, "/scan from urg_node")
+    ros.node.destroy_subscription(sub)
+    truth = true_seam(ros)
+    res = detect_seam(ros, timeout=120.0)
+    r = res.result
+    assert res.status == GoalStatus.STATUS_SUCCEEDED, r.message
+    assert r.seam.joint_type == "fillet", r.message
+    ang, dist = line_errors(r.seam, truth)
+    mean_ang, mean_dist = MEAN_ERR["fillet"]
+    # The drivers' stamps and the SCIP millimetre ranges: within the bound of the pure core's
+    # spread, doubled for the quantisation and the clock filter.
+    assert ang < 2 * bound(mean_ang) and dist < 2 * bound(mean_dist), (ang, dist, r.message)
+
+
+def test_a_seam_goal_while_a_plane_goal_runs_ends_busy(procs, ros):
+    """DetectPlane and DetectSeam share the wrist: one goal at a time across both."""
+    from action_msgs.msg import GoalStatus
+    from rclpy.action import ActionClient
+
+    from graph_helpers import Detect
+    from hlrf_interfaces.action import DetectSeam
+
+    # A butt joint: its coplanar plates are one plane for DetectPlane (a corner's are not: that
+    # plane is refused as unsound, rms 28 mm).
+    start_graph(procs, ros, sim_params={**WRIST, **CASES["butt"], "seed": 2})
+    det = Detect(ros)
+    plane = det.send(mode="continuous", velocity=1.0)
+    assert plane.accepted
+    ros.wait_for(lambda: det.feedback, 20.0, "DetectPlane feedback")
+    client = ActionClient(ros.node, DetectSeam, "detect_seam")
+    assert client.wait_for_server(timeout_sec=20.0)
+    g = DetectSeam.Goal()
+    g.mode, g.velocity, g.travel_angle = "continuous", 2.0, math.nan
+    h = ros.send_goal(client, g)
+    seam = ros.result(h, 30.0)
+    assert seam.status == GoalStatus.STATUS_ABORTED
+    assert seam.result.error == "busy" and "detect_plane" in seam.result.message
+    done = det.result(plane)
+    assert done.status == GoalStatus.STATUS_SUCCEEDED, done.result.message
+    # And the other way round, once the plane goal has ended: the seam goal runs.
+    seam = ros.result(ros.send_goal(client, g), 90.0)
+    assert seam.status == GoalStatus.STATUS_SUCCEEDED, seam.result.message
+
+
+def test_detect_plane_on_two_plates_is_refused_not_averaged(procs, ros):
+    """A corner joint through DetectPlane: the two plates are no plane; the fit of both is
+    refused as unsound (never one averaged plane reported as success)."""
+    from action_msgs.msg import GoalStatus
+
+    from graph_helpers import Detect
+
+    start_graph(procs, ros, sim_params={**WRIST, **CASES["corner"], "seed": 4})
+    res = Detect(ros).run(mode="continuous", velocity=2.0)
+    assert res.status == GoalStatus.STATUS_ABORTED
+    assert res.result.error == "unsound", res.result.message
+    assert "not one plane" in res.result.message
