@@ -125,6 +125,12 @@ CASES = {
         ("lug", "150x80 mm lug"),
     )
 }
+# The range faults the sim models (SimConfig: gross_rate adds 0.05..1 m to a range, a
+# multipath or a reflection; dropout_rate drops a beam with an error code).
+FAULTS = {
+    "5 % gross errors": {"gross_rate": 0.05},
+    "5 % dropouts": {"dropout_rate": 0.05},
+}
 OURS = "ours (detect_seam)"
 O3D_DOC = "Open3D segment_plane x2 (docs)"
 O3D_BEST = "Open3D segment_plane x2 (best)"
@@ -695,6 +701,53 @@ def main(argv=None) -> int:
         rows,
     )
 
+    # ---- faults: gross range errors and dropouts (ours, fewer seeds)
+    faulty = {}
+    n_fault = max(10, seeds // 5)
+    rows = []
+    for case in CASES:
+        for name, kw in FAULTS.items():
+            recs = []
+            for k in range(n_fault):
+                js = continuous_joint_sweep(seam_cell(case, k, **kw))
+                recs.append(run_ours(case, js, crlb=False))
+            m = okmask(recs) & np.array([r.get("type_right", False) for r in recs])
+            clean = js_summary[case]["methods"][OURS]
+            d, q = col(recs, "dir", m), col(recs, "pos", m)
+            faulty.setdefault(case, {})[name] = dict(
+                seeds=n_fault,
+                type_right=float(m.mean()),
+                dir_mean_sd=mean_sd(d),
+                pos_mean_sd=mean_sd(q),
+            )
+            rows.append(
+                [
+                    case,
+                    name,
+                    n_fault,
+                    f"{m.mean() * 100:.0f} %",
+                    fmt(mean_sd(d), 4),
+                    fmt(clean["dir_mean_sd"], 4),
+                    fmt(mean_sd(q)),
+                    fmt(clean["pos_mean_sd"]),
+                ]
+            )
+    print_table(
+        "Ours with faults in the ranges (the sim's outlier model): type right, and the errors "
+        "beside the clean run's",
+        [
+            "case",
+            "fault",
+            "seeds",
+            "type right",
+            "dir |E|+σ [°]",
+            "clean",
+            "pos |E|+σ [mm]",
+            "clean",
+        ],
+        rows,
+    )
+
     # ---- time: detect_seam on each case's sweeps, repeated calls
     timing = {}
     for case in CASES:
@@ -757,6 +810,13 @@ def main(argv=None) -> int:
             f"{case}: joint type right in ≥ 99 % of seeds: {n_right}/{seeds}",
             MET if r >= 0.99 else NOT_MET,
         )
+    for case, per in faulty.items():
+        for name, fs in per.items():
+            tgt(
+                f"{case} with {name}: joint type right in ≥ 95 % of {fs['seeds']} seeds: "
+                f"{round(fs['type_right'] * fs['seeds'])}/{fs['seeds']}",
+                MET if fs["type_right"] >= 0.95 else NOT_MET,
+            )
     f = js_summary["lug"]["line_found"]
     tgt(
         f"lug: seam found (within {FOUND_DEG:g}°, {FOUND_MM:g} mm) in ≥ 95 %: "
@@ -838,6 +898,7 @@ def main(argv=None) -> int:
                 )
                 for case, (npts, ts, tci) in timing.items()
             },
+            faults=faulty,
             targets=verdicts,
             load_average=[load[0], end],
         )

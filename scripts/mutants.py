@@ -277,6 +277,14 @@ MUTATIONS = (
         "a web's shadow under grazing beams is reported as a butt joint's gap",
     ),
     Mutation(
+        "seam-second-plate-behind-the-first",
+        PD + "seam.py",
+        "            only2 &= s1 > -band\n",
+        "            pass\n",
+        ("test/test_seam.py", "-k", "gross"),
+        "a gross range error behind a flange, near a lug's plane, counts as the lug's (tilts it)",
+    ),
+    Mutation(
         "seam-frame-offset-covariance",
         PD + "seam.py",
         "            m[2, :2] = tr @ old\n",

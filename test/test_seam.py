@@ -405,3 +405,21 @@ def test_stop_and_go_sweeps_find_what_their_scans_can_show(step_deg, found):
         else:
             with pytest.raises(SeamError, match="needs many scans across it"):
                 detect_seam(sweep)
+
+
+@pytest.mark.parametrize("fault", [{"gross_rate": 0.05}, {"dropout_rate": 0.05}])
+def test_gross_range_errors_and_dropouts_leave_every_seam_right(fault):
+    # 5 % of the beams 0.05-1 m too long (a reflection) or dropped: the type stays right and
+    # the errors near the clean ones (a gross error behind the flange near a lug's plane once
+    # tilted the lug by 18°: the second plate of a concave joint now stands in front of the
+    # first).
+    for case in SEAM_CELLS:
+        errs = []
+        for seed in range(4):
+            js = sweep_of(case, seed=seed, **fault)
+            est = detect_seam(js.sweep)
+            assert est.joint == case, (case, fault, est.message())
+            errs.append(errors(est, js.world.seam))
+        a = np.array(errs)
+        mean_ang, mean_dist = MEAN_ERR[case]
+        assert a[:, 0].mean() < 2.5 * mean_ang and a[:, 1].mean() < 2.5 * mean_dist, (case, a)

@@ -618,6 +618,12 @@ def _two_planes(sweep, x6, found, cfg, notes, t0):
         # range, so that no plate loses the points whose noise happens to lean toward the other
         # (which would shift both planes and the seam).
         only1, only2 = (d1 < band) & ~both, (d2 < band) & ~both
+        # The second plate of a concave joint stands in front of the first: a point on its
+        # plane but behind the first plate cannot have been seen there (a gross range error of
+        # a beam that hit the first plate; it would tilt a small web or lug, and stretch the
+        # part of it the corner points are measured against).
+        if np.count_nonzero(only2) and float(np.median(s1[only2])) > 0.0:
+            only2 &= s1 > -band
         first1 = np.ones(len(p), bool)
         if np.any(both):
             first1[both] = _first_visible(
