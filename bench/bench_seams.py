@@ -127,9 +127,12 @@ CASES = {
 }
 # The range faults the sim models (SimConfig: gross_rate adds 0.05..1 m to a range, a
 # multipath or a reflection; dropout_rate drops a beam with an error code).
+# Each: (SimConfig keywords, SeamConfig keywords).
 FAULTS = {
-    "5 % gross errors": {"gross_rate": 0.05},
-    "5 % dropouts": {"dropout_rate": 0.05},
+    "5 % gross errors": ({"gross_rate": 0.05}, {}),
+    "5 % dropouts": ({"dropout_rate": 0.05}, {}),
+    "Gaussian σ 5.8 mm": ({"noise": "gaussian", "noise_sigma": SIGMA}, {}),
+    "Gaussian σ 14 mm": ({"noise": "gaussian", "noise_sigma": 0.014}, {"sigma": 0.014}),
 }
 OURS = "ours (detect_seam)"
 O3D_DOC = "Open3D segment_plane x2 (docs)"
@@ -183,7 +186,7 @@ def crlb_vars(js, ref) -> tuple[float, float]:
 # The methods
 
 
-def run_ours(case: str, js, crlb: bool = True) -> dict:
+def run_ours(case: str, js, crlb: bool = True, config: SeamConfig | None = None) -> dict:
     """detect_seam on one sweep, scored against the truth (and the bound at its point)."""
     truth = js.world.seam
     rec = dict(ok=False, joint="", type_right=False, found=False, dir=math.nan, pos=math.nan)
@@ -191,7 +194,7 @@ def run_ours(case: str, js, crlb: bool = True) -> dict:
     rec.update(crlb_dir=math.nan, crlb_pos=math.nan, message="", est=None)
     t0 = time.perf_counter()
     try:
-        est = detect_seam(js.sweep, SeamConfig())
+        est = detect_seam(js.sweep, config or SeamConfig())
     except SeamError as e:
         rec.update(time=(time.perf_counter() - t0) * 1e3, joint=f"error:{e.code}")
         rec["message"] = str(e)[:90]
@@ -706,16 +709,20 @@ def main(argv=None) -> int:
     n_fault = max(10, seeds // 5)
     rows = []
     for case in CASES:
-        for name, kw in FAULTS.items():
+        for name, (kw, sc) in FAULTS.items():
             recs = []
             for k in range(n_fault):
                 js = continuous_joint_sweep(seam_cell(case, k, **kw))
-                recs.append(run_ours(case, js, crlb=False))
+                recs.append(run_ours(case, js, crlb=False, config=SeamConfig(**sc)))
             m = okmask(recs) & np.array([r.get("type_right", False) for r in recs])
+            # Reported, but wrong: another type, or the line more than 5° or 20 mm off.
+            wrong = okmask(recs) & ~(m & np.array([r.get("found", False) for r in recs]))
             clean = js_summary[case]["methods"][OURS]
             d, q = col(recs, "dir", m), col(recs, "pos", m)
             faulty.setdefault(case, {})[name] = dict(
                 seeds=n_fault,
+                wrong=int(wrong.sum()),
+                refused=int((~okmask(recs)).sum()),
                 type_right=float(m.mean()),
                 dir_mean_sd=mean_sd(d),
                 pos_mean_sd=mean_sd(q),
@@ -726,6 +733,8 @@ def main(argv=None) -> int:
                     name,
                     n_fault,
                     f"{m.mean() * 100:.0f} %",
+                    int((~okmask(recs)).sum()),
+                    int(wrong.sum()),
                     fmt(mean_sd(d), 4),
                     fmt(clean["dir_mean_sd"], 4),
                     fmt(mean_sd(q)),
@@ -740,6 +749,8 @@ def main(argv=None) -> int:
             "fault",
             "seeds",
             "type right",
+            "refused",
+            "reported wrong",
             "dir |E|+σ [°]",
             "clean",
             "pos |E|+σ [mm]",
@@ -812,6 +823,13 @@ def main(argv=None) -> int:
         )
     for case, per in faulty.items():
         for name, fs in per.items():
+            if name == "Gaussian σ 14 mm":  # beyond the design noise: refusals are right
+                tgt(
+                    f"{case} with {name}: no seam reported wrong: {fs['wrong']} of "
+                    f"{fs['seeds']} ({fs['refused']} refused)",
+                    MET if fs["wrong"] == 0 else NOT_MET,
+                )
+                continue
             tgt(
                 f"{case} with {name}: joint type right in ≥ 95 % of {fs['seeds']} seeds: "
                 f"{round(fs['type_right'] * fs['seeds'])}/{fs['seeds']}",

@@ -423,3 +423,18 @@ def test_gross_range_errors_and_dropouts_leave_every_seam_right(fault):
         a = np.array(errs)
         mean_ang, mean_dist = MEAN_ERR[case]
         assert a[:, 0].mean() < 2.5 * mean_ang and a[:, 1].mean() < 2.5 * mean_dist, (case, a)
+
+
+def test_a_seam_not_sure_or_not_precise_enough_is_not_reported():
+    js = sweep_of("corner", seed=3)
+    est = detect_seam(js.sweep)
+    assert 0.8 < est.confidence < 1.0  # a corner: a few of the base plate's points past the line
+    with pytest.raises(SeamError, match="no joint type is clear") as e:
+        detect_seam(js.sweep, SeamConfig(min_confidence=min(1.0, est.confidence + 1e-3)))
+    assert e.value.code == "no_seam"
+    with pytest.raises(SeamError, match="too uncertain to weld on"):
+        detect_seam(js.sweep, SeamConfig(max_direction_sd=0.5 * est.direction_sd))
+    with pytest.raises(SeamError, match="too uncertain to weld on"):
+        detect_seam(js.sweep, SeamConfig(max_position_sd=0.5 * est.position_sd))
+    # At the sensor's own noise the defaults report every cell (the spread test above).
+    assert est.direction_sd < SeamConfig().max_direction_sd

@@ -427,6 +427,34 @@ TABLE = ParamTable(
             hi=0.5,
         ),
         Param(
+            "seam_min_confidence",
+            0.8,
+            "DetectSeam: a joint type less sure than this is not reported",
+            lo=0.0,
+            hi=1.0,
+            tighten="up",
+        ),
+        Param(
+            "seam_max_direction_sd",
+            math.radians(1.0),
+            "DetectSeam: a seam whose direction is known worse than this (1 sd, rad) is not "
+            "reported",
+            lo=0.0,
+            lo_open=True,
+            hi=math.radians(10.0),
+            tighten="down",
+        ),
+        Param(
+            "seam_max_position_sd",
+            0.003,
+            "DetectSeam: a seam whose position across the line is known worse than this (1 sd, "
+            "m) is not reported",
+            lo=0.0,
+            lo_open=True,
+            hi=0.05,
+            tighten="down",
+        ),
+        Param(
             "seam_travel_angle",
             math.radians(10.0),
             "DetectSeam: push angle of the torch along the travel (rad)",
@@ -516,6 +544,9 @@ class DetectorConfig:
             min_plane_width=v["seam_min_plane_width"],
             max_step=v["seam_max_step"],
             travel_angle=v["seam_travel_angle"] if travel_angle is None else travel_angle,
+            min_confidence=v["seam_min_confidence"],
+            max_direction_sd=v["seam_max_direction_sd"],
+            max_position_sd=v["seam_max_position_sd"],
         )
 
     @property

@@ -89,6 +89,11 @@ class SeamConfig:
     max_lug_length: float = 0.40  # m
     extent_band: float = 0.05  # m from the line: the points that give the extent
     travel_angle: float = math.radians(10.0)  # push angle of the torch along the travel
+    # What a seam must be to be reported: its type at least this sure, its line at least this
+    # well known (1 sd, from its covariance).
+    min_confidence: float = 0.8
+    max_direction_sd: float = math.radians(1.0)
+    max_position_sd: float = 0.003
     seed: int | None = 0
 
     def __post_init__(self):
@@ -1075,7 +1080,8 @@ def _butt(sweep, x6, pat, cfg, notes, rng, t0):
     res = p @ pat.normal - pat.offset
     onp_all = _on_plane(p, sweep.origins, u, pat.normal, pat.offset)
     s_all = (_plane_coords(onp_all, origin, e1, e2) - c2d) @ nrm2
-    front = int(np.count_nonzero((res > cfg.band) & (np.abs(s_all) < 2.0 * cfg.extent_band)))
+    # (twice the band: 5 sigma, beyond any tail of the range noise; a web stands far higher)
+    front = int(np.count_nonzero((res > 2.0 * cfg.band) & (np.abs(s_all) < 2.0 * cfg.extent_band)))
     if front >= cfg.min_crossings:
         raise SeamError(
             f"a line of missing beams across one plate, but {front} points stand in front of the "
@@ -1337,6 +1343,21 @@ def detect_seam(sweep: Sweep, config: SeamConfig = SeamConfig(), expected: str =
                 ),
                 "no_seam",
             )
+    if est.confidence < cfg.min_confidence:
+        raise SeamError(
+            f"no joint type is clear: the best guess is a {est.joint} with confidence "
+            f"{est.confidence:.2f} (min_confidence {cfg.min_confidence:g}): {est.message()}",
+            "no_seam",
+        )
+    if not (est.direction_sd <= cfg.max_direction_sd and est.position_sd <= cfg.max_position_sd):
+        raise SeamError(
+            f"the {est.joint} seam is too uncertain to weld on: direction ± "
+            f"{math.degrees(est.direction_sd):.2f}° (max "
+            f"{math.degrees(cfg.max_direction_sd):g}°), "
+            f"position ± {est.position_sd * 1000:.2f} mm (max {cfg.max_position_sd * 1000:g} mm): "
+            f"{est.message()}",
+            "no_seam",
+        )
     if expected != "auto" and est.joint != expected:
         raise SeamError(
             f"asked for a {expected} joint, the sweep shows a {est.joint} "
