@@ -131,6 +131,7 @@ CASES = {
 FAULTS = {
     "5 % gross errors": ({"gross_rate": 0.05}, {}),
     "5 % dropouts": ({"dropout_rate": 0.05}, {}),
+    "10 % dropouts": ({"dropout_rate": 0.10}, {}),
     "Gaussian σ 5.8 mm": ({"noise": "gaussian", "noise_sigma": SIGMA}, {}),
     "Gaussian σ 14 mm": ({"noise": "gaussian", "noise_sigma": 0.014}, {"sigma": 0.014}),
 }
@@ -823,7 +824,7 @@ def main(argv=None) -> int:
         )
     for case, per in faulty.items():
         for name, fs in per.items():
-            if name == "Gaussian σ 14 mm":  # beyond the design noise: refusals are right
+            if name in ("Gaussian σ 14 mm", "10 % dropouts"):  # refusals are right there
                 tgt(
                     f"{case} with {name}: no seam reported wrong: {fs['wrong']} of "
                     f"{fs['seeds']} ({fs['refused']} refused)",

@@ -285,6 +285,14 @@ MUTATIONS = (
         "a gross range error behind a flange, near a lug's plane, counts as the lug's (tilts it)",
     ),
     Mutation(
+        "seam-dropouts-taken-for-a-gap",
+        PD + "seam.py",
+        "        if z >= GAP_Z:\n",
+        "        if True:\n",
+        ("test/test_seam.py", "-k", "dropouts_is_not"),
+        "the first line through holes is the gap, however many dropouts lie on it",
+    ),
+    Mutation(
         "seam-frame-offset-covariance",
         PD + "seam.py",
         "            m[2, :2] = tr @ old\n",

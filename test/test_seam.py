@@ -438,3 +438,22 @@ def test_a_seam_not_sure_or_not_precise_enough_is_not_reported():
         detect_seam(js.sweep, SeamConfig(max_position_sd=0.5 * est.position_sd))
     # At the sensor's own noise the defaults report every cell (the spread test above).
     assert est.direction_sd < SeamConfig().max_direction_sd
+
+
+def test_a_line_through_dropouts_is_not_taken_for_a_gap():
+    # 10 % of the beams dropped leave more holes on the plate than a 3 mm gap does: a line
+    # through some of them once came out 23-89° off and was reported. A gap's crossings must
+    # now have missing beams well above the plate's own share (length-weighted: a pair with a
+    # missing beam crosses any line more often); otherwise no seam.
+    reported = 0
+    for seed in range(10):
+        js = sweep_of("butt", seed=seed, dropout_rate=0.10)
+        try:
+            est = detect_seam(js.sweep)
+        except SeamError as e:
+            assert e.code == "no_seam"
+            continue
+        reported += 1
+        ang, dist = errors(est, js.world.seam)
+        assert est.joint == "butt" and ang < 0.5 and dist < 1.0, (seed, est.message())
+    assert reported >= 2  # not refusing everything

@@ -57,6 +57,9 @@ EXPECTED = ("auto",) + JOINTS
 LAP_MAX_RMS = 1.5
 # A V-groove whose root lets beams through (a root gap above this, m) has nothing behind it.
 ROOT_OPEN = 0.0005
+# A gap line's crossings must have missing beams this many binomial sd above the plate's own
+# share of holes (dropouts, gross errors).
+GAP_Z = 4.0
 
 
 class SeamError(Exception):
@@ -331,10 +334,13 @@ def _plane_coords(points, origin, e1, e2):
     return np.stack([q @ e1, q @ e2], axis=1)
 
 
-def _fit_line_2d(q: np.ndarray, tol: float, rng, min_inliers: int, near=None):
-    """A robust 2D line through ``q`` (n, 2): RANSAC on pairs, then least squares on the
-    inliers; ``near`` (point, direction): a line close to the answer, whose inliers start the
-    least squares instead. Returns (point, unit direction, inlier mask) or None."""
+def _fit_line_2d(
+    q: np.ndarray, tol: float, rng, min_inliers: int, near=None, hypotheses: int = 256
+):
+    """A robust 2D line through ``q`` (n, 2): RANSAC on ``hypotheses`` pairs (scored on at
+    most 256 of the points), then least squares on the inliers; ``near`` (point, direction): a
+    line close to the answer, whose inliers start the least squares instead. Returns (point,
+    unit direction, inlier mask) or None."""
     n = len(q)
     if n < max(min_inliers, 2):
         return None
@@ -342,7 +348,7 @@ def _fit_line_2d(q: np.ndarray, tol: float, rng, min_inliers: int, near=None):
         c0, d0 = near
         inl = np.abs((q - c0) @ np.array([-d0[1], d0[0]])) < tol
         return _line_ls(q, inl, tol, min_inliers)
-    i = rng.integers(0, n, size=(256, 2))
+    i = rng.integers(0, n, size=(hypotheses, 2))
     i = i[i[:, 0] != i[:, 1]]
     d = q[i[:, 1]] - q[i[:, 0]]
     norm = np.hypot(d[:, 0], d[:, 1])
@@ -351,10 +357,10 @@ def _fit_line_2d(q: np.ndarray, tol: float, rng, min_inliers: int, near=None):
     if not len(i):
         return None
     nrm = np.stack([-d[:, 1], d[:, 0]], axis=1) / norm[:, None]
-    res = np.abs(np.einsum("hk,hnk->hn", nrm, q[None, :, :] - q[i[:, 0]][:, None, :]))
-    score = np.minimum(res, tol).sum(axis=1)
-    best = int(np.argmin(score))
-    return _line_ls(q, res[best] < tol, tol, min_inliers)
+    sub = q if n <= 256 else q[:: n // 256]
+    res = np.abs(np.einsum("hk,hnk->hn", nrm, sub[None, :, :] - q[i[:, 0]][:, None, :]))
+    best = int(np.argmin(np.minimum(res, tol).sum(axis=1)))
+    return _line_ls(q, np.abs((q - q[i[best, 0]]) @ nrm[best]) < tol, tol, min_inliers)
 
 
 def _line_ls(q, inl, tol, min_inliers):
@@ -1036,6 +1042,40 @@ def _v_beats_backing(o, u, r, frame, theta, gap, butt_gap, cfg):
     return sse(_v_ranges, theta) < best, best_th
 
 
+def _gap_line(q, mids, cand, same, steps, cfg, rng):
+    """The line through the holes ``cand`` (RANSAC on their midpoints, then the midpoints of
+    every pair of consecutive points that crosses it) and how far its crossings' share of holes
+    stands above the rest of the plate's: (point, direction, z) or None. z is the binomial
+    z-score of the crossings with a missing beam against the share elsewhere (dropouts)."""
+    fit = _fit_line_2d(mids[cand], cfg.line_tolerance, rng, cfg.min_crossings, hypotheses=1024)
+    if fit is None:
+        return None
+    c2d, d2d, _ = fit
+    for _round in range(2):
+        nrm2 = np.array([-d2d[1], d2d[0]])
+        s = (q - c2d) @ nrm2
+        cross = same & (np.sign(s[1:]) != np.sign(s[:-1])) & (np.abs(s[1:] - s[:-1]) < 0.05)
+        if np.count_nonzero(cross) < cfg.min_crossings:
+            return None
+        fit = _fit_line_2d(mids[cross], cfg.line_tolerance, rng, cfg.min_crossings)
+        if fit is None:
+            return None
+        c2d, d2d, _ = fit
+    nrm2 = np.array([-d2d[1], d2d[0]])
+    s = (q - c2d) @ nrm2
+    cross = same & (np.sign(s[1:]) != np.sign(s[:-1])) & (np.abs(s[1:] - s[:-1]) < 0.05)
+    away = same & ~cross & (np.abs((mids - c2d) @ nrm2) > 2.0 * cfg.line_tolerance)
+    n = int(np.count_nonzero(cross))
+    k = int(np.count_nonzero(cross & (steps >= 2)))
+    # The share a line through dropouts would see: a pair with a missing beam is longer across
+    # the line, so it crosses any line more often; weighted by the pairs' extent across it.
+    w = np.abs(s[1:] - s[:-1])[away]
+    p0 = float(np.sum(w * (steps[away] >= 2)) / np.sum(w)) if np.sum(w) > 0 else 0.0
+    p0 = min(max(p0, 1.0 / max(np.count_nonzero(away), 1)), 0.5)
+    z = (k - n * p0) / math.sqrt(n * p0 * (1.0 - p0))
+    return c2d, d2d, z
+
+
 def _butt(sweep, x6, pat, cfg, notes, rng, t0):
     """A butt joint: a line of missing beams across one plate, or None."""
     p, u = sweep.points, sweep.directions
@@ -1059,21 +1099,23 @@ def _butt(sweep, x6, pat, cfg, notes, rng, t0):
     origin = pat.normal * pat.offset
     q = _plane_coords(onp, origin, e1, e2)
     mids = 0.5 * (q[1:] + q[:-1])
-    fit = _fit_line_2d(mids[hole], cfg.line_tolerance, rng, cfg.min_crossings)
-    if fit is None:
-        return None
-    c2d, d2d, _ = fit
-    nrm2 = np.array([-d2d[1], d2d[0]])
-    for _round in range(2):
-        s = (q - c2d) @ nrm2
-        cross = same & (np.sign(s[1:]) != np.sign(s[:-1])) & (np.abs(s[1:] - s[:-1]) < 0.05)
-        if np.count_nonzero(cross) < cfg.min_crossings:
+    # Dropouts and gross errors leave holes all over the plate (5 % of the beams: ten times the
+    # gap's): enough hypotheses that two of the gap's holes are drawn (1024: missed with
+    # probability 1e-4 at that ratio; 256 missed it in 1 of 20 sweeps).
+    cand = hole.copy()
+    for _attempt in range(6):
+        found = _gap_line(q, mids, cand, same, steps, cfg, rng)
+        if found is None:
             return None
-        fit = _fit_line_2d(mids[cross], cfg.line_tolerance, rng, cfg.min_crossings)
-        if fit is None:
-            return None
-        c2d, d2d, inl = fit
+        c2d, d2d, z = found
         nrm2 = np.array([-d2d[1], d2d[0]])
+        if z >= GAP_Z:
+            break
+        # Not a gap: its crossings have no more holes than the rest of the plate (a line
+        # through dropouts). Its holes out, and look again.
+        cand &= ~(np.abs((mids - c2d) @ nrm2) < cfg.line_tolerance)
+    else:
+        return None
     s = (q - c2d) @ nrm2
     # Something standing on the plate along the line (a web seen edge-on casts a shadow that
     # looks like a gap): points in front of the plate near the line.
