@@ -293,6 +293,14 @@ MUTATIONS = (
         "the first line through holes is the gap, however many dropouts lie on it",
     ),
     Mutation(
+        "seam-lug-stretched-by-noise-tails",
+        PD + "seam.py",
+        "            if np.count_nonzero(clear2) >= 20:\n",
+        "            if False:\n",
+        ("test/test_seam.py", "-k", "gross"),
+        "a lug's stretch along the seam is not bounded: Gaussian tails of the flange join it",
+    ),
+    Mutation(
         "seam-frame-offset-covariance",
         PD + "seam.py",
         "            m[2, :2] = tr @ old\n",

@@ -407,22 +407,29 @@ def test_stop_and_go_sweeps_find_what_their_scans_can_show(step_deg, found):
                 detect_seam(sweep)
 
 
-@pytest.mark.parametrize("fault", [{"gross_rate": 0.05}, {"dropout_rate": 0.05}])
-def test_gross_range_errors_and_dropouts_leave_every_seam_right(fault):
-    # 5 % of the beams 0.05-1 m too long (a reflection) or dropped: the type stays right and
-    # the errors near the clean ones (a gross error behind the flange near a lug's plane once
-    # tilted the lug by 18°: the second plate of a concave joint now stands in front of the
-    # first).
+@pytest.mark.parametrize(
+    "fault",
+    [{"gross_rate": 0.05}, {"dropout_rate": 0.05}, {"noise": "gaussian", "noise_sigma": SIGMA}],
+)
+def test_gross_range_errors_dropouts_and_gaussian_noise_leave_every_seam_right(fault):
+    # 5 % of the beams 0.05-1 m too long (a reflection) or dropped, or Gaussian noise of the
+    # same sd (its tails reach past the band): the type stays right and the errors near the
+    # clean ones (Gaussian tails of the flange near a lug's plane once put 70-110 flange
+    # points into the lug, 8 mm off; a gross error behind the flange near a lug's plane tilted
+    # it by 18°).
+    # Each sweep within 1.5x the clean spread's one-in-a-million bound (graph_helpers.bound):
+    # the faults widen the spread by up to a quarter (make bench BENCH=seams, faults table).
+    from graph_helpers import bound
+
     for case in SEAM_CELLS:
-        errs = []
-        for seed in range(4):
+        mean_ang, mean_dist = MEAN_ERR[case]
+        for seed in range(10):
             js = sweep_of(case, seed=seed, **fault)
             est = detect_seam(js.sweep)
-            assert est.joint == case, (case, fault, est.message())
-            errs.append(errors(est, js.world.seam))
-        a = np.array(errs)
-        mean_ang, mean_dist = MEAN_ERR[case]
-        assert a[:, 0].mean() < 2.5 * mean_ang and a[:, 1].mean() < 2.5 * mean_dist, (case, a)
+            assert est.joint == case, (case, fault, seed, est.message())
+            ang, dist = errors(est, js.world.seam)
+            assert ang < 1.5 * bound(mean_ang), (case, fault, seed, ang)
+            assert dist < 1.5 * bound(mean_dist), (case, fault, seed, dist)
 
 
 def test_a_seam_not_sure_or_not_precise_enough_is_not_reported():

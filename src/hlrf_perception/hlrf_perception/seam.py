@@ -635,6 +635,20 @@ def _two_planes(sweep, x6, found, cfg, notes, t0):
         # part of it the corner points are measured against).
         if np.count_nonzero(only2) and float(np.median(s1[only2])) > 0.0:
             only2 &= s1 > -band
+            # Its stretch along the line, from its points clearly clear of the first plate (no
+            # tail of the range noise reaches 2 bands): beyond it, points near its plane are the
+            # first plate's noise tails (a lug's ends; Gaussian noise put 70-110 flange points
+            # into a 150 mm lug, 8 mm off).
+            clear2 = only2 & (s1 > 2.0 * band)
+            if np.count_nonzero(clear2) >= 20:
+                try:
+                    _, dl = intersection_line(n1, c1, n2, c2, p[clear2][0])
+                except np.linalg.LinAlgError:
+                    dl = None
+                if dl is not None:
+                    tl = p @ dl
+                    lo, hi = float(tl[clear2].min()), float(tl[clear2].max())
+                    only2 &= (tl >= lo - band) & (tl <= hi + band)
         first1 = np.ones(len(p), bool)
         if np.any(both):
             first1[both] = _first_visible(
