@@ -1056,12 +1056,14 @@ def _v_beats_backing(o, u, r, frame, theta, gap, butt_gap, cfg):
     return sse(_v_ranges, theta) < best, best_th
 
 
-def _gap_line(q, mids, cand, same, steps, cfg, rng):
+def _gap_line(q, mids, cand, same, steps, cfg, rng, hypotheses: int = 1024):
     """The line through the holes ``cand`` (RANSAC on their midpoints, then the midpoints of
     every pair of consecutive points that crosses it) and how far its crossings' share of holes
     stands above the rest of the plate's: (point, direction, z) or None. z is the binomial
     z-score of the crossings with a missing beam against the share elsewhere (dropouts)."""
-    fit = _fit_line_2d(mids[cand], cfg.line_tolerance, rng, cfg.min_crossings, hypotheses=1024)
+    fit = _fit_line_2d(
+        mids[cand], cfg.line_tolerance, rng, cfg.min_crossings, hypotheses=hypotheses
+    )
     if fit is None:
         return None
     c2d, d2d, _ = fit
@@ -1114,17 +1116,20 @@ def _butt(sweep, x6, pat, cfg, notes, rng, t0):
     q = _plane_coords(onp, origin, e1, e2)
     mids = 0.5 * (q[1:] + q[:-1])
     # Dropouts and gross errors leave holes all over the plate (5 % of the beams: ten times the
-    # gap's): enough hypotheses that two of the gap's holes are drawn (1024: missed with
-    # probability 1e-4 at that ratio; 256 missed it in 1 of 20 sweeps).
+    # gap's): after a miss, enough pairs that two of the gap's holes are drawn (1024: missed
+    # with probability 1e-4 at that ratio; 256 missed it in 1 of 20 sweeps).
     cand = hole.copy()
-    for _attempt in range(6):
-        found = _gap_line(q, mids, cand, same, steps, cfg, rng)
+    for attempt in range(6):
+        # 256 pairs find the gap of a clean plate; after a miss, 1024 (see _gap_line).
+        found = _gap_line(q, mids, cand, same, steps, cfg, rng, 256 if attempt == 0 else 1024)
         if found is None:
             return None
         c2d, d2d, z = found
         nrm2 = np.array([-d2d[1], d2d[0]])
         if z >= GAP_Z:
             break
+        if attempt == 0:
+            continue  # the same holes, more pairs
         # Not a gap: its crossings have no more holes than the rest of the plate (a line
         # through dropouts). Its holes out, and look again.
         cand &= ~(np.abs((mids - c2d) @ nrm2) < cfg.line_tolerance)
