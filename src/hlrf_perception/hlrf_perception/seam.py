@@ -1213,7 +1213,7 @@ def _butt(sweep, x6, pat, cfg, notes, rng, t0):
                         wv,
                     )
                     o_s, u_s, r_s = sweep.origins[sel], u[sel], sweep.ranges[sel]
-                    fit = _v_fit(o_s, u_s, r_s, frame, fit[0], root, cfg.sigma)
+                    fit = _v_fit(o_s, u_s, r_s, frame, fit[0], root, cfg.sigma, iterations=2)
                 # Beams that pass the root without a return prove there is nothing behind it;
                 # with every beam returned, the V must explain the ranges better than a backing
                 # bar under a square gap.
