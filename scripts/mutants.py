@@ -289,8 +289,8 @@ MUTATIONS = (
         PD + "seam.py",
         "        if z >= GAP_Z:\n",
         "        if True:\n",
-        ("test/test_seam.py", "-k", "dropouts_is_not"),
-        "the first line through holes is the gap, however many dropouts lie on it",
+        ("test/test_seam.py", "-k", "dropouts"),
+        "the line with the most standing-out holes is the gap, however few stand out",
     ),
     Mutation(
         "seam-lug-stretched-by-noise-tails",
@@ -299,6 +299,16 @@ MUTATIONS = (
         "            if False:\n",
         ("test/test_seam.py", "-k", "gross"),
         "a lug's stretch along the seam is not bounded: Gaussian tails of the flange join it",
+    ),
+    Mutation(
+        "seam-hough-counts-holes",
+        PD + "seam.py",
+        "            score = (votes - expect) / np.sqrt(expect * (1.0 - min(share, 0.99)) "
+        "+ 1.0)\n",
+        "            score = votes + 0.0 * expect\n",
+        ("test/test_seam.py", "-k", "dropouts"),
+        "the gap's line is the one with the most holes (where the scans crowd), not the one "
+        "whose holes stand out",
     ),
     Mutation(
         "seam-frame-offset-covariance",

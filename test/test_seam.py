@@ -447,11 +447,21 @@ def test_a_seam_not_sure_or_not_precise_enough_is_not_reported():
     assert est.direction_sd < SeamConfig().max_direction_sd
 
 
+def test_a_plate_with_dropouts_has_no_gap():
+    # A line through dropouts is no gap: its crossings have no more holes than the plate's
+    # own share (the binomial z test); one plate stays one plate.
+    for seed in range(5):
+        js = continuous_joint_sweep(SimConfig(seed=seed, plate_tilt=R(10), dropout_rate=0.10))
+        with pytest.raises(SeamError, match="one plate only"):
+            detect_seam(js.sweep)
+
+
 def test_a_line_through_dropouts_is_not_taken_for_a_gap():
     # 10 % of the beams dropped leave more holes on the plate than a 3 mm gap does: a line
-    # through some of them once came out 23-89° off and was reported. A gap's crossings must
-    # now have missing beams well above the plate's own share (length-weighted: a pair with a
-    # missing beam crosses any line more often); otherwise no seam.
+    # through some of them once came out 23-89° off and was reported, and the most holes lie
+    # where the scans crowd (the envelope of the fan's lines). The gap's line is the one whose
+    # holes stand out from the pairs there (a Hough vote in binomial sd), and its crossings
+    # must have missing beams well above the plate's own share; otherwise no seam.
     reported = 0
     for seed in range(10):
         js = sweep_of("butt", seed=seed, dropout_rate=0.10)
@@ -463,4 +473,4 @@ def test_a_line_through_dropouts_is_not_taken_for_a_gap():
         reported += 1
         ang, dist = errors(est, js.world.seam)
         assert est.joint == "butt" and ang < 0.5 and dist < 1.0, (seed, est.message())
-    assert reported >= 2  # not refusing everything
+    assert reported >= 8  # not refusing them either

@@ -363,6 +363,50 @@ def _fit_line_2d(
     return _line_ls(q, np.abs((q - q[i[best, 0]]) @ nrm[best]) < tol, tol, min_inliers)
 
 
+def _hough_line_2d(q: np.ndarray, tol: float, min_inliers: int, base=None, angles: int = 180):
+    """The 2D line through the most of ``q`` (n, 2): a Hough vote over ``angles`` directions
+    (1° apart) and offsets in bins of ``tol``, then least squares on the points within tol of
+    the winner. Deterministic; for many outliers (a gap's holes among dropouts), where a
+    RANSAC of a few hundred pairs may settle on a line a few degrees off. ``base`` (points,
+    weight): where q could have been (q is a subset of them, e.g. the holes among all pairs of
+    consecutive points): the vote is then q's excess over its share of base in each bin, in
+    binomial sd, so that a line through a dense part of the sweep (where scans crowd) does not
+    win by numbers. (point, direction, inliers) or None."""
+    n = len(q)
+    if n < max(min_inliers, 2):
+        return None
+    th = np.arange(angles) * (math.pi / angles)
+    cs = np.stack([np.cos(th), np.sin(th)])  # (2, angles): the lines' normals
+    rho = q @ cs  # (n, angles)
+    rho_b = None if base is None else base[0] @ cs
+    lo = float(rho.min() if rho_b is None else min(rho.min(), rho_b.min()))
+    hi = float(rho.max() if rho_b is None else max(rho.max(), rho_b.max()))
+    nb = int((hi - lo) / tol) + 2
+    offs = nb * np.arange(angles)[None, :]
+    # Two grids half a bin apart: a line on a bin edge splits its votes in one of them only.
+    best = (-math.inf, 0, 0.0)
+    for shift in (0.0, 0.5 * tol):
+        b = ((rho - lo + shift) / tol).astype(np.int64)
+        votes = np.bincount((b + offs).ravel(), minlength=nb * angles).astype(float)
+        if rho_b is not None:
+            bb = ((rho_b - lo + shift) / tol).astype(np.int64)
+            pairs = np.bincount((bb + offs).ravel(), minlength=nb * angles) * base[1]
+            share = n / max(float(pairs.sum()) / angles, 1.0)
+            expect = pairs * share
+            score = (votes - expect) / np.sqrt(expect * (1.0 - min(share, 0.99)) + 1.0)
+            score = np.where(votes >= min_inliers, score, -math.inf)
+        else:
+            score = votes
+        k = int(np.argmax(score))
+        if score[k] > best[0]:
+            best = (float(score[k]), k, shift)
+    _, k, shift = best
+    a, r_bin = divmod(k, nb)
+    r0 = (r_bin + 0.5) * tol + lo - shift
+    inl = np.abs(rho[:, a] - r0) < tol
+    return _line_ls(q, inl, tol, min_inliers)
+
+
 def _line_ls(q, inl, tol, min_inliers):
     """Least-squares line on the inliers, the inliers anew, until they stop changing."""
     for _ in range(3):
@@ -1056,24 +1100,38 @@ def _v_beats_backing(o, u, r, frame, theta, gap, butt_gap, cfg):
     return sse(_v_ranges, theta) < best, best_th
 
 
-def _gap_line(q, mids, cand, same, steps, cfg, rng, hypotheses: int = 1024):
-    """The line through the holes ``cand`` (RANSAC on their midpoints, then the midpoints of
+def _gap_line(q, mids, cand, same, steps, cfg, rng):
+    """The line through the holes ``cand`` (a Hough vote on their midpoints, then the midpoints of
     every pair of consecutive points that crosses it) and how far its crossings' share of holes
     stands above the rest of the plate's: (point, direction, z) or None. z is the binomial
     z-score of the crossings with a missing beam against the share elsewhere (dropouts)."""
-    fit = _fit_line_2d(
-        mids[cand], cfg.line_tolerance, rng, cfg.min_crossings, hypotheses=hypotheses
+    # every pair of consecutive points of a scan could have been a hole: a tenth of them, each
+    # standing for ten
+    pool = np.flatnonzero(same)[::10]
+    fit = _hough_line_2d(
+        mids[cand], cfg.line_tolerance, cfg.min_crossings, base=(mids[pool], 10.0)
     )
     if fit is None:
         return None
     c2d, d2d, _ = fit
+    # Least squares on the holes near the line first: the crossing pairs lie on any line
+    # (every scan crosses it) and would keep a line a few degrees off the gap where it is; the
+    # gap's holes pull it onto the gap. Then on every crossing pair's midpoint (the pairs
+    # without a missing beam bracket the gap too).
+    for _round in range(3):
+        fit = _fit_line_2d(mids[cand], cfg.line_tolerance, rng, 2, near=(c2d, d2d))
+        if fit is None:
+            break
+        c2d, d2d, _ = fit
     for _round in range(2):
         nrm2 = np.array([-d2d[1], d2d[0]])
         s = (q - c2d) @ nrm2
         cross = same & (np.sign(s[1:]) != np.sign(s[:-1])) & (np.abs(s[1:] - s[:-1]) < 0.05)
         if np.count_nonzero(cross) < cfg.min_crossings:
             return None
-        fit = _fit_line_2d(mids[cross], cfg.line_tolerance, rng, cfg.min_crossings)
+        fit = _fit_line_2d(
+            mids[cross], cfg.line_tolerance, rng, cfg.min_crossings, near=(c2d, d2d)
+        )
         if fit is None:
             return None
         c2d, d2d, _ = fit
@@ -1116,20 +1174,17 @@ def _butt(sweep, x6, pat, cfg, notes, rng, t0):
     q = _plane_coords(onp, origin, e1, e2)
     mids = 0.5 * (q[1:] + q[:-1])
     # Dropouts and gross errors leave holes all over the plate (5 % of the beams: ten times the
-    # gap's): after a miss, enough pairs that two of the gap's holes are drawn (1024: missed
-    # with probability 1e-4 at that ratio; 256 missed it in 1 of 20 sweeps).
+    # gap's): the line with the most holes by a Hough vote (a RANSAC of 256 pairs missed the gap
+    # in 1 of 20 sweeps, and settled 2.6° off it in another).
     cand = hole.copy()
-    for attempt in range(6):
-        # 256 pairs find the gap of a clean plate; after a miss, 1024 (see _gap_line).
-        found = _gap_line(q, mids, cand, same, steps, cfg, rng, 256 if attempt == 0 else 1024)
+    for _attempt in range(4):
+        found = _gap_line(q, mids, cand, same, steps, cfg, rng)
         if found is None:
             return None
         c2d, d2d, z = found
         nrm2 = np.array([-d2d[1], d2d[0]])
         if z >= GAP_Z:
             break
-        if attempt == 0:
-            continue  # the same holes, more pairs
         # Not a gap: its crossings have no more holes than the rest of the plate (a line
         # through dropouts). Its holes out, and look again.
         cand &= ~(np.abs((mids - c2d) @ nrm2) < cfg.line_tolerance)
