@@ -303,9 +303,8 @@ MUTATIONS = (
     Mutation(
         "seam-hough-counts-holes",
         PD + "seam.py",
-        "            score = (votes - expect) / np.sqrt(expect * (1.0 - min(share, 0.99)) "
-        "+ 1.0)\n",
-        "            score = votes + 0.0 * expect\n",
+        "        score = (votes - expect) / np.sqrt(expect * (1.0 - min(share, 0.99)) + 1.0)\n",
+        "        score = votes + 0.0 * expect\n",
         ("test/test_seam.py", "-k", "dropouts"),
         "the gap's line is the one with the most holes (where the scans crowd), not the one "
         "whose holes stand out",

@@ -363,9 +363,9 @@ def _fit_line_2d(
     return _line_ls(q, np.abs((q - q[i[best, 0]]) @ nrm[best]) < tol, tol, min_inliers)
 
 
-def _hough_line_2d(q: np.ndarray, tol: float, min_inliers: int, base=None, angles: int = 180):
+def _hough_line_2d(q: np.ndarray, tol: float, min_inliers: int, base=None, angles: int = 120):
     """The 2D line through the most of ``q`` (n, 2): a Hough vote over ``angles`` directions
-    (1° apart) and offsets in bins of ``tol``, then least squares on the points within tol of
+    (1.5° apart) and offsets in bins of ``tol``, then least squares on the points within tol of
     the winner. Deterministic; for many outliers (a gap's holes among dropouts), where a
     RANSAC of a few hundred pairs may settle on a line a few degrees off. ``base`` (points,
     weight): where q could have been (q is a subset of them, e.g. the holes among all pairs of
@@ -381,28 +381,29 @@ def _hough_line_2d(q: np.ndarray, tol: float, min_inliers: int, base=None, angle
     rho_b = None if base is None else base[0] @ cs
     lo = float(rho.min() if rho_b is None else min(rho.min(), rho_b.min()))
     hi = float(rho.max() if rho_b is None else max(rho.max(), rho_b.max()))
-    nb = int((hi - lo) / tol) + 2
-    offs = nb * np.arange(angles)[None, :]
-    # Two grids half a bin apart: a line on a bin edge splits its votes in one of them only.
-    best = (-math.inf, 0, 0.0)
-    for shift in (0.0, 0.5 * tol):
-        b = ((rho - lo + shift) / tol).astype(np.int64)
-        votes = np.bincount((b + offs).ravel(), minlength=nb * angles).astype(float)
-        if rho_b is not None:
-            bb = ((rho_b - lo + shift) / tol).astype(np.int64)
-            pairs = np.bincount((bb + offs).ravel(), minlength=nb * angles) * base[1]
-            share = n / max(float(pairs.sum()) / angles, 1.0)
-            expect = pairs * share
-            score = (votes - expect) / np.sqrt(expect * (1.0 - min(share, 0.99)) + 1.0)
-            score = np.where(votes >= min_inliers, score, -math.inf)
-        else:
-            score = votes
-        k = int(np.argmax(score))
-        if score[k] > best[0]:
-            best = (float(score[k]), k, shift)
-    _, k, shift = best
+    nb = int((hi - lo) / tol) + 3
+    offs = nb * np.arange(angles, dtype=np.int32)[None, :]
+
+    def hist(r):
+        """Votes per (angle, bin), summed over two neighbouring bins: a band 2 tol wide, so a
+        line on a bin edge keeps its votes together."""
+        b = ((r - lo) * (1.0 / tol)).astype(np.int32) + offs
+        v = np.bincount(b.ravel(), minlength=nb * angles).reshape(angles, nb)
+        v[:, :-1] += v[:, 1:]
+        return v.ravel()
+
+    votes = hist(rho).astype(float)
+    if rho_b is not None:
+        pairs = hist(rho_b) * base[1]
+        share = n / max(float(pairs.sum()) / (2.0 * angles), 1.0)
+        expect = pairs * share
+        score = (votes - expect) / np.sqrt(expect * (1.0 - min(share, 0.99)) + 1.0)
+        score = np.where(votes >= min_inliers, score, -math.inf)
+    else:
+        score = votes
+    k = int(np.argmax(score))
     a, r_bin = divmod(k, nb)
-    r0 = (r_bin + 0.5) * tol + lo - shift
+    r0 = (r_bin + 1.0) * tol + lo  # the middle of the two bins
     inl = np.abs(rho[:, a] - r0) < tol
     return _line_ls(q, inl, tol, min_inliers)
 
@@ -1105,8 +1106,9 @@ def _gap_line(q, mids, cand, same, steps, cfg, rng):
     every pair of consecutive points that crosses it) and how far its crossings' share of holes
     stands above the rest of the plate's: (point, direction, z) or None. z is the binomial
     z-score of the crossings with a missing beam against the share elsewhere (dropouts)."""
-    # every pair of consecutive points of a scan could have been a hole: a tenth of them, each
-    # standing for ten
+    # every pair of consecutive points of a scan could have been a hole: one in ten of them,
+    # each standing for ten (one in twenty made the expected counts too noisy: with 10 %
+    # dropouts 4 of 40 gap lines came out off)
     pool = np.flatnonzero(same)[::10]
     fit = _hough_line_2d(
         mids[cand], cfg.line_tolerance, cfg.min_crossings, base=(mids[pool], 10.0)
