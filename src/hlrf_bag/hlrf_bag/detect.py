@@ -490,9 +490,11 @@ def detect_seams(
 
 
 def format_seam_table(rows, start_ns: int) -> list[str]:
+    from hlrf_perception.seam import size_text
+
     head = (
         f"{'sweep':>5} {'kind':<11} {'t [s]':>7} {'scans':>5} {'points':>6} {'joint':<7} "
-        f"{'conf':>5} {'length [mm]':>11} {'opening/gap/step':>16} {'± dir [deg]':>11} "
+        f"{'conf':>5} {'length [mm]':>11} {'opening/gap/step':>17} {'± dir [deg]':>11} "
         f"{'± pos [mm]':>10} {'truth':<7} {'dir err [deg]':>13} {'pos err [mm]':>12}"
     )
     out = [head]
@@ -504,15 +506,12 @@ def format_seam_table(rows, start_ns: int) -> list[str]:
                 f"no seam: {r.problems}"
             )
             continue
-        dim = {
-            "lap": f"step {r.step * 1000:.2f} mm",
-            "butt": f"gap {r.gap * 1000:.2f} mm",
-        }.get(r.joint, f"{math.degrees(r.opening_angle):.2f}°")
+        dim = size_text(r.joint, r.opening_angle, r.gap, r.step, digits=2)
         de = "" if not math.isfinite(r.direction_error_deg) else f"{r.direction_error_deg:.4f}"
         pe = "" if not math.isfinite(r.position_error) else f"{r.position_error * 1000:.3f}"
         out.append(
             f"{r.sweep:5d} {r.kind:<11} {t:7.2f} {r.scans:5d} {r.points:6d} {r.joint:<7} "
-            f"{r.confidence:5.2f} {r.length * 1000:11.0f} {dim:>16} "
+            f"{r.confidence:5.2f} {r.length * 1000:11.0f} {dim:>17} "
             f"{math.degrees(r.direction_sd):11.4f} {r.position_sd * 1000:10.3f} "
             f"{r.truth_joint:<7} {de:>13} {pe:>12}"
             + (f"  unsound: {r.problems}" if r.problems else "")

@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hlrf_geometry.geometry import GeometryError, Sweep
+from hlrf_geometry.geometry import GeometryError, PlaneModel, Sweep, ray_plane_ranges
 
 from .fit_common import tangent_basis
 from .range_fit import range_ml_core, stack_beams
@@ -219,10 +219,7 @@ class SeamEstimate:
         )
 
     def message(self) -> str:
-        what = {
-            "lap": f"step {self.step * 1000:.1f} mm",
-            "butt": f"gap {self.gap * 1000:.1f} mm",
-        }.get(self.joint, f"opening {math.degrees(self.opening_angle):.1f}°")
+        what = size_text(self.joint, self.opening_angle, self.gap, self.step)
         length = float(np.linalg.norm(self.extent[1] - self.extent[0]))
         s = (
             f"{self.joint} seam ({self.confidence:.2f}), {what}, {length * 1000:.0f} mm seen; "
@@ -232,6 +229,16 @@ class SeamEstimate:
             + " points"
         )
         return s + ("; " + "; ".join(self.notes) if self.notes else "")
+
+
+def size_text(joint: str, opening_angle: float, gap: float, step: float, digits: int = 1) -> str:
+    """A joint's own dimension in words: a lap's step, a butt's gap, the others' opening
+    angle (a V-groove's: the groove's)."""
+    if joint == "lap":
+        return f"step {step * 1000:.{digits}f} mm"
+    if joint == "butt":
+        return f"gap {gap * 1000:.{digits}f} mm"
+    return f"opening {math.degrees(opening_angle):.{digits}f}°"
 
 
 # -- planes -------------------------------------------------------------------------------------
@@ -263,11 +270,11 @@ def _refit(x6, mask, n, c, iterations: int = 3) -> PlanePatch:
     return PlanePatch(n, float(c), cov, e1, e2, mask.copy(), rms)
 
 
-def _width(p: np.ndarray) -> tuple[float, float]:
-    """(length, width): 2 sd of the points' spread along and across their long in-plane axis."""
+def _width(p: np.ndarray) -> float:
+    """2 sd of the points' spread across their long in-plane axis."""
     q = p - p.mean(axis=0)
     w = np.linalg.eigvalsh(q.T @ q / max(len(q), 1))
-    return 2.0 * math.sqrt(max(w[2], 0.0)), 2.0 * math.sqrt(max(w[1], 0.0))
+    return 2.0 * math.sqrt(max(w[1], 0.0))
 
 
 def _find_planes(sweep: Sweep, cfg: SeamConfig, notes: list):
@@ -301,7 +308,7 @@ def _find_planes(sweep: Sweep, cfg: SeamConfig, notes: list):
                     f"a patch of {k} points set aside (min_plane_points {cfg.min_plane_points})"
                 )
             break
-        length, width = _width(p[on])
+        width = _width(p[on])
         rest &= ~on
         if width < cfg.min_plane_width:
             notes.append(
@@ -334,11 +341,9 @@ def _plane_coords(points, origin, e1, e2):
     return np.stack([q @ e1, q @ e2], axis=1)
 
 
-def _fit_line_2d(
-    q: np.ndarray, tol: float, rng, min_inliers: int, near=None, hypotheses: int = 256
-):
-    """A robust 2D line through ``q`` (n, 2): RANSAC on ``hypotheses`` pairs (scored on at
-    most 256 of the points), then least squares on the inliers; ``near`` (point, direction): a
+def _fit_line_2d(q: np.ndarray, tol: float, rng, min_inliers: int, near=None):
+    """A robust 2D line through ``q`` (n, 2): RANSAC on 256 pairs (scored on at most 256 of
+    the points), then least squares on the inliers; ``near`` (point, direction): a
     line close to the answer, whose inliers start the least squares instead. Returns (point,
     unit direction, inlier mask) or None."""
     n = len(q)
@@ -348,7 +353,7 @@ def _fit_line_2d(
         c0, d0 = near
         inl = np.abs((q - c0) @ np.array([-d0[1], d0[0]])) < tol
         return _line_ls(q, inl, tol, min_inliers)
-    i = rng.integers(0, n, size=(hypotheses, 2))
+    i = rng.integers(0, n, size=(256, 2))
     i = i[i[:, 0] != i[:, 1]]
     d = q[i[:, 1]] - q[i[:, 0]]
     norm = np.hypot(d[:, 0], d[:, 1])
@@ -426,6 +431,17 @@ def _line_ls(q, inl, tol, min_inliers):
     return c, direction, inl
 
 
+def _first_at(values, best, scan_of, scans: int) -> np.ndarray:
+    """Per scan, the flat index of the first point whose value equals its scan's ``best``
+    (-1 for none)."""
+    at = np.full(scans, -1)
+    hit = np.flatnonzero(values == best[scan_of])
+    s_hit = scan_of[hit]
+    _, first_of = np.unique(s_hit, return_index=True)
+    at[s_hit[first_of]] = hit[first_of]
+    return at
+
+
 def _segment_costs(values: np.ndarray, starts: np.ndarray):
     """Per scan, the best split of ``values`` (n, 2): columns are the per-point costs of the
     two hypotheses; the split k puts column 0 before k and column 1 from k on, or the other way.
@@ -449,13 +465,7 @@ def _segment_costs(values: np.ndarray, starts: np.ndarray):
     cost = np.where(first, np.inf, cost)  # a split needs a point on each side
     best = np.minimum.reduceat(cost, starts)
     single = np.minimum(tot0, tot1)[starts]
-    at = np.full(len(starts), -1)
-    hit = np.flatnonzero(cost == best[scan_of])
-    # the first minimiser of each scan
-    s_hit = scan_of[hit]
-    _, first_of = np.unique(s_hit, return_index=True)
-    at[s_hit[first_of]] = hit[first_of]
-    return at, single - best
+    return _first_at(cost, best, scan_of, len(starts)), single - best
 
 
 def _mean_shift_costs(e: np.ndarray, starts: np.ndarray, min_side: int = 5):
@@ -474,19 +484,13 @@ def _mean_shift_costs(e: np.ndarray, starts: np.ndarray, min_side: int = 5):
         stat = (s_left - k / m * s_tot) ** 2 * m / (k * (m - k))
     stat = np.where((k >= min_side) & (m - k >= min_side), stat, -np.inf)
     best = np.maximum.reduceat(stat, starts) if n else np.array([])
-    at = np.full(len(starts), -1)
-    hit = np.flatnonzero(stat == best[scan_of])
-    s_hit = scan_of[hit]
-    _, first_of = np.unique(s_hit, return_index=True)
-    at[s_hit[first_of]] = hit[first_of]
-    return at, best
+    return _first_at(stat, best, scan_of, len(starts)), best
 
 
-def _on_plane(points, origins, directions, n, c):
-    """Each beam's point moved along its own ray onto the plane n . x = c."""
-    nu = directions @ n
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = (c - origins @ n) / nu
+def _on_plane(origins, directions, n, c):
+    """Each beam's point moved along its own ray onto the plane n . x = c (beams that miss
+    it: +inf)."""
+    r = ray_plane_ranges(origins, directions, PlaneModel(normal=n, offset=c))
     return origins + r[:, None] * directions
 
 
@@ -562,8 +566,6 @@ def seam_crlb(sweep: Sweep, labels, planes_true, sigma: float, ref) -> np.ndarra
     line of two planes under Gaussian range noise ``sigma``, from the beams ``labels`` assigns
     to each (0, 1; the truth's assignment): each plane's bound (range_fit.plane_crlb) mapped
     through the line's Jacobian. ``planes_true``: two (normal, offset) toward the sensor."""
-    from hlrf_geometry.geometry import PlaneModel
-
     from .range_fit import plane_crlb
 
     pats = []
@@ -644,8 +646,7 @@ def _first_visible(o, u, p, s1, s2, only1, only2, planes, margin):
         s_a = s1[only] if only is only1 else s2[only]
         s_b = s_other[only]
         dist2 = (s_a * s_a - 2.0 * g * s_a * s_b + s_b * s_b) * inv
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r = (c - o @ n) / (u @ n)
+        r = ray_plane_ranges(o, u, PlaneModel(normal=n, offset=c))  # +inf: behind, parallel
         q = o + np.where(np.isfinite(r), r, 0.0)[:, None] * u
         tq = q @ d
         # q is on this plane: its distance to the line is |its distance to the other| / sin.
@@ -653,12 +654,12 @@ def _first_visible(o, u, p, s1, s2, only1, only2, planes, margin):
         seen = (
             (tq >= t.min()) & (tq <= t.max()) & (np.sqrt(dq2) <= math.sqrt(dist2.max()) + margin)
         )
-        hits.append(np.where(seen & (r > 0), r, np.inf))
+        hits.append(np.where(seen, r, np.inf))
     r1, r2 = hits
     return np.where(np.isfinite(r1) | np.isfinite(r2), r1 <= r2, True)
 
 
-def _two_planes(sweep, x6, found, cfg, notes, t0):
+def _two_planes(sweep, x6, found, cfg, notes):
     p = sweep.points
     band = cfg.band
     (n1, c1, _), (n2, c2, _) = found[:2]
@@ -797,18 +798,10 @@ def _two_planes(sweep, x6, found, cfg, notes, t0):
         torch,
         scores,
         notes,
-        time.perf_counter() - t0,
     )
 
 
 # -- lap and butt: one plane family -------------------------------------------------------------
-
-
-def _edge_from_points(q2, cfg, rng, what):
-    fit = _fit_line_2d(q2, cfg.line_tolerance, rng, cfg.min_crossings)
-    if fit is None:
-        return None
-    return fit
 
 
 def _side_split(p, c2d, d2d, origin, e1, e2):
@@ -823,7 +816,7 @@ def _lift(c2d, d2d, origin, e1, e2):
     return pt, d / np.linalg.norm(d)
 
 
-def _lap(sweep, x6, n0, c0, family, cfg, notes, rng, t0):
+def _lap(sweep, x6, n0, c0, family, cfg, notes, rng):
     """A lap joint in the points ``family`` (near one plane n0 . x = c0), or None if no step."""
     p = sweep.points
     idx = np.flatnonzero(family)
@@ -839,8 +832,11 @@ def _lap(sweep, x6, n0, c0, family, cfg, notes, rng, t0):
     e1, e2 = tangent_basis(n0)
     origin = n0 * c0
     j = at[ok]
-    onp = _on_plane(p[idx], sweep.origins[idx], sweep.directions[idx], n0, c0)
-    q2 = 0.5 * (_plane_coords(onp[j - 1], origin, e1, e2) + _plane_coords(onp[j], origin, e1, e2))
+    # The family's points along their rays onto the plane, in its coordinates; a change point
+    # lies between a scan's points j - 1 and j.
+    onp = _on_plane(sweep.origins[idx], sweep.directions[idx], n0, c0)
+    qon = _plane_coords(onp, origin, e1, e2)
+    q2 = 0.5 * (qon[j - 1] + qon[j])
     fit = _fit_line_2d(q2, 2.0 * cfg.line_tolerance, rng, cfg.min_crossings)
     if fit is None:
         return None
@@ -867,9 +863,7 @@ def _lap(sweep, x6, n0, c0, family, cfg, notes, rng, t0):
         if np.count_nonzero(ok2) < cfg.min_crossings:
             return None
         j = at2[ok2]
-        q2 = 0.5 * (
-            _plane_coords(onp[j - 1], origin, e1, e2) + _plane_coords(onp[j], origin, e1, e2)
-        )
+        q2 = 0.5 * (qon[j - 1] + qon[j])
         fit = _fit_line_2d(q2, cfg.line_tolerance, rng, cfg.min_crossings, near=(c2d, d2d))
         if fit is None:
             return None
@@ -903,7 +897,7 @@ def _lap(sweep, x6, n0, c0, family, cfg, notes, rng, t0):
     lo, hi = float(t_on.min()), float(t_on.max())
     mid = pt + 0.5 * (lo + hi) * d
     ends = (pt + lo * d, pt + hi * d)
-    cov = _edge_covariance(q2[inl], c2d, d2d, e1, e2, d, upper, len(t_on))
+    cov = _edge_covariance(q2[inl], c2d, d2d, e1, e2, upper)
     # The weld: in the corner of the edge face and the lower plate.
     into_lower = _cross3(d, upper.normal)
     # into_lower points from the upper plate's side toward the lower one's.
@@ -931,11 +925,10 @@ def _lap(sweep, x6, n0, c0, family, cfg, notes, rng, t0):
         torch,
         {"lap": conf, "butt": 1 - conf},
         notes,
-        time.perf_counter() - t0,
     )
 
 
-def _edge_covariance(q2, c2d, d2d, e1, e2, d3, plane, n):
+def _edge_covariance(q2, c2d, d2d, e1, e2, plane):
     """6x6 covariance of an edge line fitted in a plane: across the line in the plane from the
     line fit's scatter (its offset and angle), out of the plane from the plane's covariance."""
     nrm2 = np.array([-d2d[1], d2d[0]])
@@ -1152,7 +1145,18 @@ def _gap_line(q, mids, cand, same, steps, cfg, rng):
     return c2d, d2d, z
 
 
-def _butt(sweep, x6, pat, cfg, notes, rng, t0):
+def _beam_steps(u, idx, same):
+    """Beam steps between consecutive points ``idx`` (1: neighbours, k: k - 1 beams missing
+    between them), from the angle between their directions in units of the median one over
+    the pairs of one scan (``same``); None when there is no such pair."""
+    ang = np.arccos(np.clip(np.sum(u[idx[1:]] * u[idx[:-1]], axis=1), -1.0, 1.0))
+    inc = float(np.median(ang[same])) if np.any(same) else 0.0
+    if not inc > 0:
+        return None
+    return np.rint(ang / inc).astype(int)
+
+
+def _butt(sweep, x6, pat, cfg, notes, rng):
     """A butt joint: a line of missing beams across one plate, or None."""
     p, u = sweep.points, sweep.directions
     idx = np.flatnonzero(pat.mask)
@@ -1160,20 +1164,18 @@ def _butt(sweep, x6, pat, cfg, notes, rng, t0):
         return None
     si = sweep.scan_index[idx]
     same = si[1:] == si[:-1]
-    # Beam steps between consecutive points of the plate in each scan, from their directions.
-    cosang = np.clip(np.sum(u[idx[1:]] * u[idx[:-1]], axis=1), -1.0, 1.0)
-    ang = np.arccos(cosang)
-    inc = float(np.median(ang[same])) if np.any(same) else 0.0
-    if not inc > 0:
+    steps = _beam_steps(u, idx, same)
+    if steps is None:
         return None
-    steps = np.rint(ang / inc).astype(int)
     hole = same & (steps >= 2)
     if np.count_nonzero(hole) < cfg.min_crossings:
         return None
-    onp = _on_plane(p[idx], sweep.origins[idx], u[idx], pat.normal, pat.offset)
     e1, e2 = pat.e1, pat.e2
     origin = pat.normal * pat.offset
-    q = _plane_coords(onp, origin, e1, e2)
+    # Every point moved along its ray onto the plate, in the plate's coordinates (the range
+    # noise leaves the ray): the plate's own points, and all of them for what stands in front.
+    q_ray = _plane_coords(_on_plane(sweep.origins, u, pat.normal, pat.offset), origin, e1, e2)
+    q = q_ray[idx]
     mids = 0.5 * (q[1:] + q[:-1])
     # Dropouts and gross errors leave holes all over the plate (5 % of the beams: ten times the
     # gap's): the line with the most holes by a Hough vote (a RANSAC of 256 pairs missed the gap
@@ -1196,8 +1198,7 @@ def _butt(sweep, x6, pat, cfg, notes, rng, t0):
     # Something standing on the plate along the line (a web seen edge-on casts a shadow that
     # looks like a gap): points in front of the plate near the line.
     res = p @ pat.normal - pat.offset
-    onp_all = _on_plane(p, sweep.origins, u, pat.normal, pat.offset)
-    s_all = (_plane_coords(onp_all, origin, e1, e2) - c2d) @ nrm2
+    s_all = (q_ray - c2d) @ nrm2
     # (twice the band: 5 sigma, beyond any tail of the range noise; a web stands far higher)
     front = int(np.count_nonzero((res > 2.0 * cfg.band) & (np.abs(s_all) < 2.0 * cfg.extent_band)))
     if front >= cfg.min_crossings:
@@ -1230,7 +1231,7 @@ def _butt(sweep, x6, pat, cfg, notes, rng, t0):
     if min(np.count_nonzero(ma), np.count_nonzero(mb)) < cfg.min_plane_points:
         return None
     pats = [_refit(x6, ma, pat.normal, pat.offset), _refit(x6, mb, pat.normal, pat.offset)]
-    cov = _edge_covariance(mids_c, c2d, d2d, e1, e2, d, pat, len(t_on))
+    cov = _edge_covariance(mids_c, c2d, d2d, e1, e2, pat)
     # A V-groove: the plates' edges bevelled down to a root gap. Its flanks lie within a few
     # mm behind the plates, inside their band, so the plates took them; the depth profile
     # across the line tells a groove from a square edge.
@@ -1282,7 +1283,7 @@ def _butt(sweep, x6, pat, cfg, notes, rng, t0):
                     )
                     if wins:
                         return _v_groove(
-                            sweep, pats, pat, mid, d, ends, cov, root, fit, frame, cfg, notes, t0
+                            sweep, pats, pat, mid, d, ends, cov, root, fit, frame, cfg, notes
                         )
                     if backing is not None:
                         # Its points lie within the plates' band: the holes missed the gap.
@@ -1312,7 +1313,6 @@ def _butt(sweep, x6, pat, cfg, notes, rng, t0):
         torch,
         {"butt": conf},
         notes,
-        time.perf_counter() - t0,
     )
 
 
@@ -1337,17 +1337,15 @@ def _root_gap(sweep, centre, m, z, d, depth, w):
     cross = same & (np.sign(s_root[1:]) != np.sign(s_root[:-1]))
     if not np.any(cross):
         return 0.0
-    cosang = np.clip(np.sum(u[idx[1:]] * u[idx[:-1]], axis=1), -1.0, 1.0)
-    ang = np.arccos(cosang)
-    inc = float(np.median(ang[same])) if np.any(same) else 0.0
-    if not inc > 0:
+    steps = _beam_steps(u, idx, same)
+    if steps is None:
         return 0.0
-    k = np.maximum(np.rint(ang / inc).astype(int) - 1, 0)[cross]
+    k = np.maximum(steps - 1, 0)[cross]
     width = np.abs(s_root[1:] - s_root[:-1])[cross]
     return float(np.mean(width * k / (k + 1)))
 
 
-def _v_groove(sweep, pats, pat, mid, d, ends, cov, gap, fit, frame, cfg, notes, t0):
+def _v_groove(sweep, pats, pat, mid, d, ends, cov, gap, fit, frame, cfg, notes):
     """The seam of a V-groove (fit: (w, b, c) and its covariance, _v_fit): the root line,
     b (w - gap / 2) behind the plates' surface, c across from the gap's centre line; opening
     angle 2 atan(1 / b)."""
@@ -1384,7 +1382,6 @@ def _v_groove(sweep, pats, pat, mid, d, ends, cov, gap, fit, frame, cfg, notes, 
         torch,
         {"v_groove": 1.0, "butt": 0.0},
         notes,
-        time.perf_counter() - t0,
     )
 
 
@@ -1430,14 +1427,13 @@ def detect_seam(sweep: Sweep, config: SeamConfig = SeamConfig(), expected: str =
         (n1, _, _), (n2, _, _) = found
         ang = math.acos(min(1.0, abs(float(n1 @ n2))))
         if ang >= cfg.parallel_angle:
-            est = _two_planes(sweep, x6, found, cfg, notes, t0)
+            est = _two_planes(sweep, x6, found, cfg, notes)
     if est is None:
         # One plane family: the largest plane, with what lies within max_step of it.
         n0, c0, m0 = found[0]
         pat = _refit(x6, m0, n0, c0, 1)  # which points lie near it: one step is enough
         family = np.abs(sweep.points @ pat.normal - pat.offset) < cfg.max_step + cfg.band
         if len(found) == 2:
-            n1, c1, _ = found[1]
             sep = abs(float(sweep.points[found[1][2]].mean(axis=0) @ pat.normal) - pat.offset)
             if sep > cfg.max_step + cfg.band:
                 raise SeamError(
@@ -1445,9 +1441,9 @@ def detect_seam(sweep: Sweep, config: SeamConfig = SeamConfig(), expected: str =
                     f"{cfg.max_step * 1000:.0f} mm): no joint between them",
                     "no_seam",
                 )
-        est = _lap(sweep, x6, pat.normal, pat.offset, family, cfg, notes, rng, t0)
+        est = _lap(sweep, x6, pat.normal, pat.offset, family, cfg, notes, rng)
         if est is None:
-            est = _butt(sweep, x6, pat, cfg, notes, rng, t0)
+            est = _butt(sweep, x6, pat, cfg, notes, rng)
         if est is None:
             scans = int(np.unique(sweep.scan_index).size)
             raise SeamError(
