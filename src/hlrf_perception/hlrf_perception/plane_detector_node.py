@@ -204,6 +204,9 @@ class PlaneDetector(HlrfNode):
                     swept = await self._continuous(goal_handle, scope, plan, session, fb)
                 else:
                     swept = await self._passive(goal_handle, scope, plan, session, fb)
+                conflict = session.watch_conflict()
+                if conflict is not None:
+                    raise conflict
                 return finish(plan, swept, session, t0)
             except pipeline.PipelineError as e:
                 raise GoalFailed(str(e), error=e.code) from None
@@ -565,15 +568,28 @@ class PlaneDetector(HlrfNode):
         windows = [(t_from, t_to)]
         return pipeline.window_swept(session.scans, session.joints, windows, self.cfg, "passive")
 
+    def _header(self, swept) -> Header:
+        """The result's header: the wrist frame, stamped with the last scan used."""
+        header = Header(frame_id=self.p.wrist_frame)
+        header.stamp.sec, header.stamp.nanosec = divmod(swept.stamp_ns, 1_000_000_000)
+        return header
+
+    def _succeeded(self, action, session, t0, fields, message):
+        """The result of a goal that succeeded: the partial fields, ``fields``, ``message``."""
+        r = action.Result()
+        for k, v in {**self._partial(session, t0, action), **fields}.items():
+            setattr(r, k, v)
+        r.success = True
+        r.message = message
+        self._last_outcome = "succeeded"
+        self._goals["succeeded"] += 1
+        return r
+
     def _finish(self, plan, swept, session, t0):
         p = self.p
-        conflict = session.watch_conflict()
-        if conflict is not None:
-            raise conflict
         judged = pipeline.judge(swept, plan.method, self.cfg, session.gate.dropped())
         est, report = judged.est, judged.report
-        header = Header(frame_id=p.wrist_frame)
-        header.stamp.sec, header.stamp.nanosec = divmod(swept.stamp_ns, 1_000_000_000)
+        header = self._header(swept)
         msg = plane_msg(est, header, report.scans_contributing)
         fields = {
             "plane": msg,
@@ -603,29 +619,23 @@ class PlaneDetector(HlrfNode):
         self._marker_pub.publish(plane_marker(est, header))
         if "plane_base" in fields:
             self._plane_base_pub.publish(fields["plane_base"])
-        r = DetectPlane.Result()
-        for k, v in {**self._partial(session, t0), **fields}.items():
-            setattr(r, k, v)
-        r.success = True
         notes = "".join(f"; {n}" for n in swept.notes)
-        r.message = (
+        return self._succeeded(
+            DetectPlane,
+            session,
+            t0,
+            fields,
             f"plane from {est.num_points} points, {swept.scans} scans "
             f"({report.scans_contributing} contributing): theta_n "
             f"{math.degrees(est.plane_angle):.3f} deg, rms {est.rms_residual * 1000:.2f} mm, "
             f"{plan.method} {est.compute_time * 1000:.2f} ms; "
-            f"{session.gate.scan_drops.summary('scans')}{notes}{base_note}"
+            f"{session.gate.scan_drops.summary('scans')}{notes}{base_note}",
         )
-        self._last_outcome = "succeeded"
-        self._goals["succeeded"] += 1
-        return r
 
     def _finish_seam(self, plan, swept, session, t0, expected, travel):
         """The seam of the sweep, published and returned; a sweep that shows none (or not the
         joint asked for) ends with the reason, never a seam reported as success."""
         p = self.p
-        conflict = session.watch_conflict()
-        if conflict is not None:
-            raise conflict
         fields = {
             "scans_used": swept.scans,
             "wrist_angles": [float(a) for a in swept.wrist_angles],
@@ -642,8 +652,7 @@ class PlaneDetector(HlrfNode):
                 **fields,
                 error="unsound",
             )
-        header = Header(frame_id=p.wrist_frame)
-        header.stamp.sec, header.stamp.nanosec = divmod(swept.stamp_ns, 1_000_000_000)
+        header = self._header(swept)
         msg = seam_msg(est, header, sweep.points)
         fields["seam"] = msg
         base_note = ""
@@ -660,19 +669,16 @@ class PlaneDetector(HlrfNode):
             self._seam_base_pub.publish(fields["seam_base"])
         self._cloud_pub.publish(sweep_cloud(sweep.points, sweep.scan_index, sweep.ranges, header))
         self._seam_marker_pub.publish(seam_markers(est, header, sweep.points))
-        r = DetectSeam.Result()
-        for k, v in {**self._partial(session, t0, DetectSeam), **fields}.items():
-            setattr(r, k, v)
-        r.success = True
         notes = "".join(f"; {n}" for n in swept.notes)
-        r.message = (
+        return self._succeeded(
+            DetectSeam,
+            session,
+            t0,
+            fields,
             f"{est.message()}; {swept.scans} scans, {len(sweep)} points, "
             f"{est.compute_time * 1000:.1f} ms; {session.gate.scan_drops.summary('scans')}"
-            f"{notes}{base_note}"
+            f"{notes}{base_note}",
         )
-        self._last_outcome = "succeeded"
-        self._goals["succeeded"] += 1
-        return r
 
     # -- diagnostics ----------------------------------------------------------------------
 
