@@ -51,7 +51,6 @@ import math
 import os
 import random
 import sys
-import sysconfig
 import time
 from pathlib import Path
 
@@ -63,6 +62,7 @@ from common import (  # noqa: E402
     MET,
     NOT_MET,
     TIE,
+    add_bench_site,
     exit_status,
     limit_verdict,
     median_ci,
@@ -95,16 +95,6 @@ THRESHOLDS_MM = {
 }
 BOOT = 2000  # bootstrap resamples
 BENCH = "bench_estimators"
-BENCH_PREFIX = HERE.parent / ".venv" / "bench"
-
-
-def add_bench_site() -> None:
-    """Puts .venv/bench's site-packages at the end of sys.path (the project venv wins)."""
-    site = sysconfig.get_path(
-        "purelib", vars={"base": str(BENCH_PREFIX), "platbase": str(BENCH_PREFIX)}
-    )
-    if os.path.isdir(site) and site not in sys.path:
-        sys.path.append(site)
 
 
 class Clouds:

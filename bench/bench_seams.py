@@ -67,7 +67,6 @@ import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
-import sysconfig  # noqa: E402
 import time  # noqa: E402
 from collections import Counter  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -80,6 +79,7 @@ from common import (  # noqa: E402
     MET,
     NOT_MET,
     TIE,
+    add_bench_site,
     call_times,
     exit_status,
     limit_verdict,
@@ -99,7 +99,6 @@ from hlrf_sim.joints import SEAM_CELLS  # noqa: E402
 from hlrf_sim.seam_sweeps import continuous_joint_sweep, seam_cell  # noqa: E402
 
 BENCH = "bench_seams"
-BENCH_PREFIX = HERE.parent / ".venv" / "bench"
 JSON_OUT = HERE.parent / "docs" / "seams.json"
 SIGMA = 0.010 / math.sqrt(3.0)  # the sd of the uniform ±10 mm range noise
 BOOT = 2000
@@ -139,15 +138,6 @@ OURS = "ours (detect_seam)"
 O3D_DOC = "Open3D segment_plane x2 (docs)"
 O3D_BEST = "Open3D segment_plane x2 (best)"
 MSAC = "msac x2 (points only, pca)"
-
-
-def add_bench_site() -> None:
-    """Puts .venv/bench's site-packages at the end of sys.path (the project venv wins)."""
-    site = sysconfig.get_path(
-        "purelib", vars={"base": str(BENCH_PREFIX), "platbase": str(BENCH_PREFIX)}
-    )
-    if os.path.isdir(site) and site not in sys.path:
-        sys.path.append(site)
 
 
 def make_sweep(case: str, seed: int):

@@ -10,12 +10,27 @@ from __future__ import annotations
 
 import gc
 import math
+import os
+import sys
+import sysconfig
 import time
+from pathlib import Path
 
 import numpy as np
 
 MET, NOT_MET, TIE = "met", "not met", "tie within noise"
 RESULTS: list[tuple[str, str, str]] = []  # (benchmark, verdict, target text), in run order
+# Benchmark-only peers (Open3D, pyransac3d): installed here by `make bench-deps`.
+BENCH_PREFIX = Path(__file__).resolve().parent.parent / ".venv" / "bench"
+
+
+def add_bench_site() -> None:
+    """Puts .venv/bench's site-packages at the end of sys.path (the project venv wins)."""
+    site = sysconfig.get_path(
+        "purelib", vars={"base": str(BENCH_PREFIX), "platbase": str(BENCH_PREFIX)}
+    )
+    if os.path.isdir(site) and site not in sys.path:
+        sys.path.append(site)
 
 
 def call_times(fn, repeat: int = 2000, warmup: int = 50) -> np.ndarray:

@@ -24,6 +24,18 @@ MEAN_ERR_PROTOTYPE_30DEG = 0.122  # d = 68.7 mm, plate 580 mm, 11 stops
 MEAN_ERR_180DEG = 0.199  # 2 scans
 MEAN_ERR_100DEG = 0.134  # 4 stops 0..300
 
+# Mean seam errors over 100 seeds of each seam cell (hlrf_sim.joints.SEAM_CELLS): direction
+# (deg), distance of the seam's point from the true line (mm); `make bench BENCH=seams`,
+# 2026-12-24, docs/seams.json: cases.*.methods["ours (detect_seam)"].dir_mean, pos_mean.
+SEAM_MEAN_ERR = {
+    "fillet": (0.033, 0.15),
+    "corner": (0.047, 0.26),
+    "lap": (0.16, 0.46),
+    "butt": (0.028, 0.071),
+    "v_groove": (0.070, 0.54),
+    "lug": (0.14, 0.50),
+}
+
 SIM_FAST = {"wrist_max_velocity": 6.0, "wrist_max_acceleration": 30.0, "wrist_settle_time": 0.02}
 R = math.radians
 
@@ -71,6 +83,38 @@ def start_serial_sim(procs, tmp_path, timeout=30.0, **params) -> dict:
             raise AssertionError(f"sim_node did not write its device file in {timeout} s")
         time.sleep(0.05)
     return json.loads(dev.read_text())
+
+
+def start_serial_graph(procs, ros, tmp_path, seed, stamp_latency=0.0, **sim_params):
+    """sim_node in serial mode (``sim_params`` on top) and the real drivers on its ptys
+    (urg_node with calibrate_time), a wrist that turns at up to 4 rad/s, and plane_detector;
+    returns once urg_node streams (it connects, probes and calibrates its clock first)."""
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import LaserScan
+
+    paths = start_serial_sim(
+        procs,
+        tmp_path,
+        seed=seed,
+        wrist_max_velocity=4.0,
+        wrist_max_acceleration=20.0,
+        scip_stamp_latency=stamp_latency,
+        **sim_params,
+    )
+    procs.node(
+        "hlrf_driver", "urg_node", params={"serial_port": paths["lrf"], "calibrate_time": True}
+    )
+    procs.node(
+        "hlrf_driver",
+        "wrist_node",
+        params={"port": paths["wrist"], "speed": 4.0, "acceleration": 20.0},
+    )
+    procs.node("hlrf_perception", "plane_detector")
+    ros.wait_for_nodes({"sim_node", "urg_node", "wrist_node", "plane_detector"}, procs=procs)
+    scans = []
+    sub = ros.node.create_subscription(LaserScan, "scan", scans.append, qos_profile_sensor_data)
+    ros.wait_for(lambda: len(scans) > 5, 20.0, "/scan from urg_node")
+    ros.node.destroy_subscription(sub)
 
 
 def true_plane(ros, timeout=10.0):

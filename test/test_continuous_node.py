@@ -13,7 +13,7 @@ from graph_helpers import (
     bound,
     error_deg,
     start_graph,
-    start_serial_sim,
+    start_serial_graph,
     true_plane,
 )
 
@@ -177,35 +177,7 @@ def test_passive_goal_sent_mid_motion_says_the_motion_began_first(procs, ros):
 
 
 def _serial_graph(procs, ros, tmp_path, tilt_deg, seed, stamp_latency=0.0):
-    """sim_node in serial mode and the real drivers on its ptys (urg_node with calibrate_time),
-    a wrist that turns at up to 4 rad/s, and plane_detector."""
-    paths = start_serial_sim(
-        procs,
-        tmp_path,
-        plate_tilt=R(tilt_deg),
-        seed=seed,
-        wrist_max_velocity=4.0,
-        wrist_max_acceleration=20.0,
-        scip_stamp_latency=stamp_latency,
-    )
-    procs.node(
-        "hlrf_driver", "urg_node", params={"serial_port": paths["lrf"], "calibrate_time": True}
-    )
-    procs.node(
-        "hlrf_driver",
-        "wrist_node",
-        params={"port": paths["wrist"], "speed": 4.0, "acceleration": 20.0},
-    )
-    procs.node("hlrf_perception", "plane_detector")
-    ros.wait_for_nodes({"sim_node", "urg_node", "wrist_node", "plane_detector"}, procs=procs)
-    # urg_node connects, probes and calibrates its clock before it streams: wait for scans.
-    from rclpy.qos import qos_profile_sensor_data
-    from sensor_msgs.msg import LaserScan
-
-    scans = []
-    sub = ros.node.create_subscription(LaserScan, "scan", scans.append, qos_profile_sensor_data)
-    ros.wait_for(lambda: len(scans) > 5, 20.0, "/scan from urg_node")
-    ros.node.destroy_subscription(sub)
+    start_serial_graph(procs, ros, tmp_path, seed, stamp_latency, plate_tilt=R(tilt_deg))
 
 
 def _sweep_through_drivers(procs, ros, **goal):

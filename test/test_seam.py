@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from graph_helpers import SEAM_MEAN_ERR, bound
 from hlrf_geometry.geometry import GeometryError, Sweep, rot_z
 from hlrf_perception.seam import SeamConfig, SeamError, detect_seam, seam_crlb
 from hlrf_sim.joints import JOINT_TYPES, SEAM_CELLS, JointWorld, SeamTruth, make_joint
@@ -117,19 +118,11 @@ def test_without_noise_the_edge_is_within_the_beam_spacing(joint):
 
 # -- with the sensor's noise --------------------------------------------------------------------
 
-# Mean errors over 100 seeds (make bench BENCH=seams, ours, 2026-12-24; docs/seams.json:
-# dir_mean, pos_mean): direction (deg), position across the line (mm). A mean over 20 seeds
-# of a Rayleigh-like error has a coefficient of variation of 0.12, so 1.6x the 100-seed mean
-# is exceeded about once in 1e4 runs (and a biased estimator, 0.86 mm on the fillet when the
-# corner points were dropped, fails).
-MEAN_ERR = {
-    "fillet": (0.033, 0.15),
-    "corner": (0.047, 0.26),
-    "lap": (0.16, 0.46),
-    "butt": (0.028, 0.071),
-    "v_groove": (0.070, 0.54),
-    "lug": (0.14, 0.50),
-}
+# Mean errors over 100 seeds (graph_helpers.SEAM_MEAN_ERR): direction (deg), position
+# across the line (mm). A mean over 20 seeds of a Rayleigh-like error has a coefficient of
+# variation of 0.12, so 1.6x the 100-seed mean is exceeded about once in 1e4 runs (and a biased
+# estimator, 0.86 mm on the fillet when the corner points were dropped, fails).
+MEAN_ERR = SEAM_MEAN_ERR
 
 
 @pytest.mark.parametrize("joint", list(CASES))
@@ -419,8 +412,6 @@ def test_gross_range_errors_dropouts_and_gaussian_noise_leave_every_seam_right(f
     # it by 18°).
     # Each sweep within 1.5x the clean spread's one-in-a-million bound (graph_helpers.bound):
     # the faults widen the spread by up to a quarter (make bench BENCH=seams, faults table).
-    from graph_helpers import bound
-
     for case in SEAM_CELLS:
         mean_ang, mean_dist = MEAN_ERR[case]
         for seed in range(10):

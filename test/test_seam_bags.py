@@ -8,14 +8,13 @@ from pathlib import Path
 
 import pytest
 
-from graph_helpers import bound
+from graph_helpers import SEAM_MEAN_ERR, bound
 from hlrf_bag.bag import Bag
 from hlrf_bag.detect import detect_seams
 
 ROOT = Path(__file__).resolve().parents[1]
 HLRF_BAG = ROOT / "install" / "hlrf_bag" / "lib" / "hlrf_bag" / "hlrf_bag"
-# Mean errors over 100 seeds (make bench BENCH=seams, ours): direction (deg), position (mm).
-MEAN_ERR = {"fillet": (0.033, 0.15), "lap": (0.16, 0.46)}  # docs/seams.json
+MEAN_ERR = SEAM_MEAN_ERR
 
 
 @pytest.mark.parametrize("joint", ["fillet", "lap"])

@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from graph_helpers import R, bound, start_graph
+from graph_helpers import SEAM_MEAN_ERR, R, bound, start_graph
 from hlrf_sim.joints import SEAM_CELLS
 
 pytestmark = pytest.mark.graph
@@ -23,16 +23,7 @@ WRIST = {"wrist_max_velocity": 4.0, "wrist_max_acceleration": 20.0, "wrist_settl
 
 # The cells of the seam benchmark (hlrf_sim.joints.SEAM_CELLS).
 CASES = SEAM_CELLS
-# Mean errors over 100 seeds (make bench BENCH=seams, 2026-12-24; docs/seams.json:
-# cases.*.methods[ours].dir_mean, pos_mean): direction (deg), position across the line (mm).
-MEAN_ERR = {
-    "fillet": (0.033, 0.15),
-    "corner": (0.047, 0.26),
-    "lap": (0.16, 0.46),
-    "butt": (0.028, 0.071),
-    "v_groove": (0.070, 0.54),
-    "lug": (0.14, 0.50),
-}
+MEAN_ERR = SEAM_MEAN_ERR
 
 
 def _vec(v):
@@ -40,20 +31,11 @@ def _vec(v):
 
 
 def true_seam(ros, timeout=10.0):
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-
+    """The sim's latched /sim/seam."""
+    from hlrf_alignment.cell import latched_qos
     from hlrf_interfaces.msg import Seam
 
-    got = []
-    qos = QoSProfile(
-        depth=1,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
-        reliability=ReliabilityPolicy.RELIABLE,
-    )
-    sub = ros.node.create_subscription(Seam, "sim/seam", got.append, qos)
-    ros.wait_for(lambda: got, timeout, "/sim/seam")
-    ros.node.destroy_subscription(sub)
-    return got[-1]
+    return ros.latest(Seam, "sim/seam", timeout=timeout, qos=latched_qos())
 
 
 def wrist_pose(ros, timeout=10.0):
@@ -61,11 +43,7 @@ def wrist_pose(ros, timeout=10.0):
 
     from hlrf_geometry.conversions import pose_matrix
 
-    got = []
-    sub = ros.node.create_subscription(PoseStamped, "wrist_pose", got.append, 10)
-    ros.wait_for(lambda: got, timeout, "/wrist_pose")
-    ros.node.destroy_subscription(sub)
-    return pose_matrix(got[-1].pose)
+    return pose_matrix(ros.latest(PoseStamped, "wrist_pose", timeout=timeout).pose)
 
 
 def detect_seam(ros, timeout=90.0, **fields):
@@ -204,33 +182,10 @@ def test_detect_seam_through_the_real_drivers_on_the_emulated_devices(procs, ros
     emulators' process measuring the same joint world (its configuration crosses the process
     boundary): the fillet's seam, as in topics mode."""
     from action_msgs.msg import GoalStatus
-    from rclpy.qos import qos_profile_sensor_data
-    from sensor_msgs.msg import LaserScan
 
-    from graph_helpers import start_serial_sim
+    from graph_helpers import start_serial_graph
 
-    paths = start_serial_sim(
-        procs,
-        tmp_path,
-        wrist_max_velocity=4.0,
-        wrist_max_acceleration=20.0,
-        seed=12,
-        **CASES["fillet"],
-    )
-    procs.node(
-        "hlrf_driver", "urg_node", params={"serial_port": paths["lrf"], "calibrate_time": True}
-    )
-    procs.node(
-        "hlrf_driver",
-        "wrist_node",
-        params={"port": paths["wrist"], "speed": 4.0, "acceleration": 20.0},
-    )
-    procs.node("hlrf_perception", "plane_detector")
-    ros.wait_for_nodes({"sim_node", "urg_node", "wrist_node", "plane_detector"}, procs=procs)
-    scans = []
-    sub = ros.node.create_subscription(LaserScan, "scan", scans.append, qos_profile_sensor_data)
-    ros.wait_for(lambda: len(scans) > 5, 20.0, "/scan from urg_node")
-    ros.node.destroy_subscription(sub)
+    start_serial_graph(procs, ros, tmp_path, 12, **CASES["fillet"])
     truth = true_seam(ros)
     res = detect_seam(ros, timeout=120.0)
     r = res.result
