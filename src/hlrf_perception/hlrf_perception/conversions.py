@@ -7,9 +7,7 @@ from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import PointCloud2, PointField
 from visualization_msgs.msg import Marker
 
-from hlrf_geometry.geometry import (
-    quaternion_z_to,
-)
+from hlrf_geometry.geometry import plane_angle, quaternion_z_to
 from hlrf_interfaces.msg import Plane, Seam
 
 from .inputs import NS, ScanData, scan_data, stamp_ns  # noqa: F401 - re-exported
@@ -108,35 +106,52 @@ def cloud_points(msg: PointCloud2) -> np.ndarray:
     return np.column_stack([rec["x"], rec["y"], rec["z"]]).astype(float)
 
 
+def _box_marker(point, normal, header, ns, marker_id, size, thickness, rgba) -> Marker:
+    """A thin box centred on ``point`` with its thin side along ``normal`` (a plate), for
+    RViz."""
+    m = Marker()
+    m.header = header
+    m.ns = ns
+    m.id = marker_id
+    m.type = Marker.CUBE
+    m.action = Marker.ADD
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in point)
+    q = quaternion_z_to(normal)
+    m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w = (
+        float(v) for v in q
+    )
+    m.scale.x = m.scale.y = float(size)
+    m.scale.z = float(thickness)
+    m.color.r, m.color.g, m.color.b, m.color.a = rgba
+    return m
+
+
 def plane_marker(
     est: PlaneEstimate, header, size: float = 0.4, thickness: float = 0.004
 ) -> Marker:
     """A thin translucent box in the fitted plane, for RViz."""
-    m = Marker()
-    m.header = header
-    m.ns = "hlrf_plane"
-    m.id = 0
-    m.type = Marker.CUBE
-    m.action = Marker.ADD
-    pose = plane_pose(est, header).pose
-    m.pose = pose
-    m.scale.x = m.scale.y = float(size)
-    m.scale.z = float(thickness)
-    m.color.r, m.color.g, m.color.b, m.color.a = 0.2, 0.6, 1.0, 0.6
-    return m
+    return _box_marker(
+        est.point, est.normal, header, "hlrf_plane", 0, size, thickness, (0.2, 0.6, 1.0, 0.6)
+    )
+
+
+def _plate_centre(pl, points) -> np.ndarray:
+    """The mean of a seam plate's points (seam.PlanePatch; ``points``: its points) moved onto
+    its plane."""
+    c = points.mean(axis=0) if len(points) else pl.normal * pl.offset
+    return c - (c @ pl.normal - pl.offset) * pl.normal
 
 
 def _patch_plane_msg(pl, header, points) -> Plane:
     """The Plane message of one plate of a seam (seam.PlanePatch; ``points``: its points)."""
     m = Plane()
     m.header = header
-    c = points.mean(axis=0) if len(points) else pl.normal * pl.offset
-    c = c - (c @ pl.normal - pl.offset) * pl.normal
+    c = _plate_centre(pl, points)
     m.point.x, m.point.y, m.point.z = (float(v) for v in c)
     m.normal.x, m.normal.y, m.normal.z = (float(v) for v in pl.normal)
     m.offset = float(pl.offset)
     m.normal_covariance = [float(v) for v in pl.normal_covariance.reshape(9)]
-    m.plane_angle = float(np.arccos(np.clip(abs(pl.normal[2]), 0.0, 1.0)))
+    m.plane_angle = float(plane_angle(pl.normal))
     m.rms_residual = float(pl.rms)
     m.num_points = m.num_inliers = int(pl.num_points)
     m.method = "range_ml"
@@ -178,9 +193,6 @@ def seam_markers(est, header, points, size: float = 0.25):
     from geometry_msgs.msg import Point
     from visualization_msgs.msg import MarkerArray
 
-    from hlrf_geometry.conversions import pose_msg
-    from hlrf_geometry.geometry import homogeneous, rotation_between
-
     arr = MarkerArray()
     line = Marker(header=header, ns="hlrf_seam", id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
     line.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in est.extent]
@@ -191,16 +203,11 @@ def seam_markers(est, header, points, size: float = 0.25):
     pts = np.asarray(points, dtype=float)
     colours = ((0.2, 0.5, 1.0), (0.2, 0.9, 0.3))
     for i, pl in enumerate(est.planes):
-        q = pts[pl.mask]
-        c = q.mean(axis=0) if len(q) else est.point
-        c = c - (c @ pl.normal - pl.offset) * pl.normal
-        box = Marker(header=header, ns="hlrf_seam", id=1 + i, type=Marker.CUBE, action=Marker.ADD)
-        box.pose = pose_msg(homogeneous(rotation_between((0.0, 0.0, 1.0), pl.normal), c))
-        box.scale.x = box.scale.y = float(size)
-        box.scale.z = 0.002
-        box.color.r, box.color.g, box.color.b = colours[i % 2]
-        box.color.a = 0.4
-        arr.markers.append(box)
+        c = _plate_centre(pl, pts[pl.mask])
+        rgba = (*colours[i % 2], 0.4)
+        arr.markers.append(
+            _box_marker(c, pl.normal, header, "hlrf_seam", 1 + i, size, 0.002, rgba)
+        )
     torch = Marker(header=header, ns="hlrf_seam", id=9, type=Marker.ARROW, action=Marker.ADD)
     z = est.torch[:3, 2]
     tip = est.torch[:3, 3]
