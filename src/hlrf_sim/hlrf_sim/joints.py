@@ -299,13 +299,7 @@ def make_joint(
     truth = SeamTruth(joint, seam_pt, seam_dir, normals=normals, **extra)
     world = JointWorld(plates, truth)
     # Turn by yaw about the wrist axis, then tilt as Plate.paper tilts its plate.
-    r = _tilt(tilt, z) @ rot_z(float(yaw))
+    # (Plate.paper's normal is rot_x(θp) applied to the untilted plate's -z)
+    r = rot_x(float(tilt)) @ rot_z(float(yaw))
     pivot = np.array([0.0, 0.0, z])
     return world.transformed(r, pivot - r @ pivot) if (tilt or yaw) else world
-
-
-def _tilt(tilt: float, z: float) -> np.ndarray:
-    """The rotation that takes the untilted plate's normal to Plate.paper(tilt)'s (about x)."""
-    want = Plate.paper(float(tilt), z).normal
-    ang = math.atan2(float(want[1]), -float(want[2]))  # from -z toward +y, about x
-    return rot_x(-ang) if np.allclose(rot_x(-ang) @ [0, 0, -1.0], want) else rot_x(ang)
